@@ -1,0 +1,309 @@
+//! The plan of one gyro: samples per revolution, the lags h and 2h, the phase,
+//! and the revolutions with everything a backend needs to index them
+//! (DESIGN §1). All index arithmetic lives here, so every backend reads the
+//! same windows and the same pick instants.
+//!
+//! # Conventions
+//! - Sample `i` is at time `t = i / fs`.
+//! - The phase is `φ(t) = ωr·t + φ0` with the signed `ωr = 2π·rotation_hz`.
+//! - `n = fs / |rotation_hz|` samples per revolution (not necessarily whole);
+//!   the lags are `h = n/2` and `2h = n` samples.
+//! - Revolution `k` holds the window starts `i` with `p_k ≤ i < p_{k+1}`, where
+//!   `p_k = p_0 + k·n` and `p_0` is the first phase-0 instant at `t ≥ 0`
+//!   (in samples, fractional). Window starts before `p_0` form a leading
+//!   partial revolution with index −1. A revolution is complete when every
+//!   one of its window starts has its whole stencil (up to `i + 2h`, plus the
+//!   interpolation points) inside the data; the first incomplete revolution
+//!   after the complete ones is kept as a trailing partial one.
+//! - The quarter-phase picks of a revolution are at the instants where its own
+//!   phase is 0, π/2, π, 3π/2. For a reverse gyro (ωr < 0) "π/2" is reached
+//!   3T/4 after phase 0 (METHOD §4).
+
+use std::f64::consts::TAU;
+
+use crate::manifest::{GyroEntry, Quantity};
+
+/// A lag in samples, split into whole and fractional parts.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Lag {
+    /// Whole samples.
+    pub whole: usize,
+    /// Fractional part in [0, 1); exactly 0 for an integer lag.
+    pub frac: f64,
+}
+
+impl Lag {
+    /// Splits `samples` into whole and fractional parts; a value within
+    /// 1e-9 relative of an integer is taken as that integer, so that e.g.
+    /// `100 / 0.1` counts as the integer 1000.
+    pub fn new(samples: f64) -> Lag {
+        let rounded = samples.round();
+        if (samples - rounded).abs() <= 1e-9 * samples.max(1.0) {
+            Lag {
+                whole: rounded as usize,
+                frac: 0.0,
+            }
+        } else {
+            Lag {
+                whole: samples.floor() as usize,
+                frac: samples - samples.floor(),
+            }
+        }
+    }
+
+    /// The lag in samples.
+    pub fn samples(&self) -> f64 {
+        self.whole as f64 + self.frac
+    }
+
+    /// Whether the lag falls between samples (needs interpolation).
+    pub fn is_fractional(&self) -> bool {
+        self.frac != 0.0
+    }
+
+    /// How far past `i + whole` the stencil reaches: 0 for an integer lag, 2
+    /// for the 4-point interpolation at `i + whole − 1 … i + whole + 2`.
+    pub fn reach(&self) -> usize {
+        self.whole + if self.is_fractional() { 2 } else { 0 }
+    }
+
+    /// 4-point cubic Lagrange weights for the points `whole − 1 … whole + 2`
+    /// evaluated at `whole + frac`.
+    ///
+    /// Error bound: |f(x) − p(x)| ≤ max|f⁗|·Δ⁴·max|(u+1)u(u−1)(u−2)|/4! ≤
+    /// (3/128)·max|f⁗|·Δ⁴. For a sinusoid of amplitude A at ω sampled at fs,
+    /// that is A·(ω/fs)⁴·3/128: 5.9·10⁻⁶·A at 2 rotations/s and 100 Hz.
+    /// Constants, ramps, parabolas and cubics are interpolated exactly.
+    pub fn cubic_weights(&self) -> [f64; 4] {
+        let u = self.frac;
+        [
+            -u * (u - 1.0) * (u - 2.0) / 6.0,
+            (u + 1.0) * (u - 1.0) * (u - 2.0) / 2.0,
+            -(u + 1.0) * u * (u - 2.0) / 2.0,
+            (u + 1.0) * u * (u - 1.0) / 6.0,
+        ]
+    }
+}
+
+/// Where a quarter-phase pick falls: `y = (1 − frac)·y[sample] + frac·y[sample + 1]`
+/// (just `y[sample]` when `frac` is 0).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Pick {
+    /// The window start at or before the instant.
+    pub sample: usize,
+    /// Position of the instant between `sample` and `sample + 1`, in [0, 1).
+    pub frac: f64,
+}
+
+/// One revolution of one gyro.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Revolution {
+    /// Revolution number, counted from the first phase-0 instant; −1 for the
+    /// leading partial revolution.
+    pub index: i64,
+    /// First window start.
+    pub start: usize,
+    /// One past the last window start.
+    pub end: usize,
+    /// Whether every window start of the revolution is present.
+    pub complete: bool,
+    /// Sample position (fractional) of this revolution's phase-0 instant, `p_k`.
+    pub phase_zero: f64,
+    /// The quarter-phase picks at phase 0, π/2, π, 3π/2 (`None` where the
+    /// instant's bracketing window starts are not both available).
+    pub picks: [Option<Pick>; 4],
+    /// First and last sample (inclusive) that any window or pick of the
+    /// revolution reads; invalid samples are counted in this range.
+    pub footprint: (usize, usize),
+}
+
+/// The processing plan of one gyro.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Plan {
+    /// Samples per second.
+    pub sample_rate_hz: f64,
+    /// Signed turntable rate, rotations per second.
+    pub rotation_hz: f64,
+    /// Turntable angle at sample 0, radians.
+    pub phase0_rad: f64,
+    /// Samples per revolution `n = fs/|rotation_hz|`.
+    pub samples_per_revolution: f64,
+    /// The lag `h = n/2`.
+    pub half: Lag,
+    /// The lag `2h = n`.
+    pub full: Lag,
+    /// Samples in the channel.
+    pub len: usize,
+    /// The last window start whose stencil lies inside the data (`None` when
+    /// the channel is shorter than one stencil).
+    pub last_window_start: Option<usize>,
+    /// What the samples are (for the rate-input gain below).
+    pub quantity: Quantity,
+    /// The revolutions, in order.
+    pub revolutions: Vec<Revolution>,
+}
+
+/// Why a plan cannot be made.
+#[derive(Clone, Debug, PartialEq)]
+pub enum PlanError {
+    /// Fewer than 4 samples per revolution: the quarter phases alias.
+    TooFast {
+        /// Samples per revolution.
+        samples_per_revolution: f64,
+    },
+    /// A zero or non-finite rate or sample rate.
+    BadRate,
+}
+
+impl std::fmt::Display for PlanError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            PlanError::TooFast {
+                samples_per_revolution,
+            } => write!(
+                f,
+                "only {samples_per_revolution:.3} samples per revolution; at least 4 are needed (rotate slower or sample faster)"
+            ),
+            PlanError::BadRate => write!(f, "the rotation rate and sample rate must be finite and non-zero"),
+        }
+    }
+}
+
+impl Plan {
+    /// Plans a channel of `len` samples for `gyro` at `sample_rate_hz`.
+    pub fn new(
+        gyro: &GyroEntry,
+        sample_rate_hz: f64,
+        len: usize,
+        quantity: Quantity,
+    ) -> Result<Plan, PlanError> {
+        let f = gyro.rotation_hz;
+        if !(f.is_finite() && f != 0.0 && sample_rate_hz.is_finite() && sample_rate_hz > 0.0) {
+            return Err(PlanError::BadRate);
+        }
+        let n = sample_rate_hz / f.abs();
+        if n < 4.0 {
+            return Err(PlanError::TooFast {
+                samples_per_revolution: n,
+            });
+        }
+        let half = Lag::new(n / 2.0);
+        let full = Lag::new(n);
+        let phase0_rad = gyro.phase0_deg.to_radians();
+        let reach = full.reach();
+        let last_window_start = len.checked_sub(1 + reach);
+        let mut plan = Plan {
+            sample_rate_hz,
+            rotation_hz: f,
+            phase0_rad,
+            samples_per_revolution: n,
+            half,
+            full,
+            len,
+            last_window_start,
+            quantity,
+            revolutions: Vec::new(),
+        };
+        let Some(last) = last_window_start else {
+            return Ok(plan);
+        };
+        // First phase-0 instant at t ≥ 0: φ0 + ωr·t ≡ 0 (mod 2π).
+        let t0_fraction = (-phase0_rad * f.signum()).rem_euclid(TAU) / TAU;
+        let p0 = t0_fraction * n;
+        let p0 = if p0 >= n { 0.0 } else { p0 };
+        let ceil = |x: f64| x.ceil().max(0.0) as usize;
+        let first = ceil(p0);
+        if first > 0 {
+            let end = first.min(last + 1);
+            plan.push_revolution(-1, 0, end, false, p0 - n);
+        }
+        let mut k: i64 = 0;
+        loop {
+            let pk = p0 + k as f64 * n;
+            let start = ceil(pk);
+            if start > last {
+                break;
+            }
+            let end_full = ceil(pk + n);
+            let complete = end_full - 1 <= last;
+            plan.push_revolution(k, start, end_full.min(last + 1), complete, pk);
+            if !complete {
+                break;
+            }
+            k += 1;
+        }
+        Ok(plan)
+    }
+
+    fn push_revolution(&mut self, index: i64, start: usize, end: usize, complete: bool, phase_zero: f64) {
+        let last = self.last_window_start.unwrap_or(0);
+        let n = self.samples_per_revolution;
+        let mut picks = [None; 4];
+        for (q, pick) in picks.iter_mut().enumerate() {
+            // Phase q·π/2 is reached q/4 of a period after phase 0 going
+            // forward, (4 − q)/4 going backward.
+            let quarters = if self.rotation_hz > 0.0 { q } else { (4 - q) % 4 };
+            let x = phase_zero + quarters as f64 * n / 4.0;
+            if x < 0.0 {
+                continue;
+            }
+            let sample = x.floor() as usize;
+            let frac = x - x.floor();
+            let needed = if frac == 0.0 { sample } else { sample + 1 };
+            if needed <= last {
+                *pick = Some(Pick { sample, frac });
+            }
+        }
+        let reach = self.full.reach();
+        let mut lo = start;
+        let mut hi = end.saturating_sub(1) + reach;
+        for p in picks.iter().flatten() {
+            lo = lo.min(p.sample);
+            hi = hi.max(p.sample + usize::from(p.frac != 0.0) + reach);
+        }
+        self.revolutions.push(Revolution {
+            index,
+            start,
+            end,
+            complete,
+            phase_zero,
+            picks,
+            footprint: (lo, hi),
+        });
+    }
+
+    /// The signed turntable rate ωr, rad/s.
+    pub fn omega_r(&self) -> f64 {
+        TAU * self.rotation_hz
+    }
+
+    /// The rotation period T, seconds.
+    pub fn period_s(&self) -> f64 {
+        1.0 / self.rotation_hz.abs()
+    }
+
+    /// Phase (rad) of window start `i` relative to revolution `rev`'s phase 0:
+    /// `ωr·(i − p_k)/fs`, in [0, 2π) forward and (−2π, 0] reverse.
+    #[inline]
+    pub fn phase_rad(&self, rev: &Revolution, i: usize) -> f64 {
+        self.omega_r() * (i as f64 - rev.phase_zero) / self.sample_rate_hz
+    }
+
+    /// The gain of the angle reconstruction at the rotation frequency: 1 for
+    /// angle and delta-angle input; for rate input the trapezoid rule scales
+    /// a sinusoid at ω by `x/tan x`, `x = ω/(2·fs)` (the solve divides it out).
+    pub fn fundamental_gain(&self) -> f64 {
+        match self.quantity {
+            Quantity::Rate => {
+                let x = self.omega_r().abs() / (2.0 * self.sample_rate_hz);
+                x / x.tan()
+            }
+            Quantity::Angle | Quantity::DeltaAngle => 1.0,
+        }
+    }
+
+    /// Number of complete revolutions.
+    pub fn complete_revolutions(&self) -> usize {
+        self.revolutions.iter().filter(|r| r.complete).count()
+    }
+}
