@@ -11,10 +11,16 @@
 //! the shared f64 [`solve`] → outputs.
 #![deny(missing_docs)]
 
+pub mod backend;
+pub mod earth;
 pub mod error;
 pub mod manifest;
 pub mod npy;
 pub mod plan;
+pub mod process;
+pub mod progress;
 pub mod recording;
+pub mod solve;
+pub mod stats;
 
 pub use error::{Error, Result};

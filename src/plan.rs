@@ -139,6 +139,8 @@ pub struct Plan {
     pub last_window_start: Option<usize>,
     /// What the samples are (for the rate-input gain below).
     pub quantity: Quantity,
+    /// Sample position (fractional) of the first phase-0 instant at t ≥ 0, `p_0`.
+    pub first_phase_zero: f64,
     /// The revolutions, in order.
     pub revolutions: Vec<Revolution>,
 }
@@ -202,15 +204,17 @@ impl Plan {
             len,
             last_window_start,
             quantity,
+            first_phase_zero: 0.0,
             revolutions: Vec::new(),
-        };
-        let Some(last) = last_window_start else {
-            return Ok(plan);
         };
         // First phase-0 instant at t ≥ 0: φ0 + ωr·t ≡ 0 (mod 2π).
         let t0_fraction = (-phase0_rad * f.signum()).rem_euclid(TAU) / TAU;
         let p0 = t0_fraction * n;
         let p0 = if p0 >= n { 0.0 } else { p0 };
+        plan.first_phase_zero = p0;
+        let Some(last) = last_window_start else {
+            return Ok(plan);
+        };
         let ceil = |x: f64| x.ceil().max(0.0) as usize;
         let first = ceil(p0);
         if first > 0 {

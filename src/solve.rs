@@ -1,0 +1,241 @@
+//! The host-side f64 solve shared by every backend: per-revolution tilt from
+//! the least-squares sums and the quarter-phase picks, the Earth correction,
+//! the rate offset, and the counter-rotating pairs (METHOD §4, §5).
+
+use serde::Serialize;
+
+use crate::earth::{self, RAD_S_TO_DEG_H};
+use crate::manifest::Site;
+use crate::plan::{Plan, Revolution};
+use crate::stats::RevStats;
+
+/// Radians to microradians.
+const URAD: f64 = 1e6;
+
+/// One gyro's result for one revolution (a row of `revolutions.csv`).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct RevolutionRow {
+    /// Gyro index in the manifest.
+    pub gyro: u32,
+    /// Revolution number (−1: leading partial revolution).
+    pub revolution: i64,
+    /// Time of the revolution's phase-0 instant, s.
+    pub start_s: f64,
+    /// Centroid of the data the estimate uses (`start + T`), s.
+    pub mid_s: f64,
+    /// θz by least squares, Earth-corrected when a site is given, µrad.
+    pub tilt_z_urad: f64,
+    /// θx by least squares, Earth-corrected when a site is given, µrad.
+    pub tilt_x_urad: f64,
+    /// θz by least squares without the Earth correction (C of METHOD §4), µrad.
+    pub tilt_z_uncorrected_urad: f64,
+    /// θx by least squares without the Earth correction (S of METHOD §4), µrad.
+    pub tilt_x_uncorrected_urad: f64,
+    /// θz from the pick at phase 0 (patent eq 13), µrad.
+    pub tilt_z_q0_urad: f64,
+    /// θx from the pick at phase π/2 (eq 14), µrad.
+    pub tilt_x_q1_urad: f64,
+    /// θz from the pick at phase π, µrad.
+    pub tilt_z_q2_urad: f64,
+    /// θx from the pick at phase 3π/2, µrad.
+    pub tilt_x_q3_urad: f64,
+    /// Rate offset ω0 (bias, including −ωr·sin ψ), °/h.
+    pub rate_offset_deg_h: f64,
+    /// RMS residual of the per-sample fit y = C cos φ + S sin φ, µrad.
+    pub residual_urad: f64,
+    /// Window starts in the revolution.
+    pub samples: u32,
+    /// All window starts present.
+    pub complete: bool,
+    /// No invalid sample and a well-conditioned fit.
+    pub valid: bool,
+    /// Whether `tilt_*_urad` carry the Earth correction.
+    pub earth_corrected: bool,
+}
+
+/// A counter-rotating pair's result for one revolution (a row of `pairs.csv`).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct PairRow {
+    /// Pair index in the manifest.
+    pub pair: u32,
+    /// The forward gyro's revolution number.
+    pub revolution: i64,
+    /// Mean of the two gyros' `mid_s`, s.
+    pub time_s: f64,
+    /// θz = (C_f + C_b)/2, µrad.
+    pub tilt_z_urad: f64,
+    /// θx = (S_f + S_b)/2, µrad.
+    pub tilt_x_urad: f64,
+    /// Non-co-rotating rate ωx = w·(C_b − C_f)/2, °/h.
+    pub omega_x_deg_h: f64,
+    /// Non-co-rotating rate ωz = w·(S_f − S_b)/2, °/h.
+    pub omega_z_deg_h: f64,
+    /// Latitude implied by ωz, deg.
+    pub latitude_deg: f64,
+    /// Azimuth candidate α from ωx, deg in [0, 360).
+    pub azimuth_deg: f64,
+    /// The other candidate 180° − α, deg.
+    pub azimuth_alt_deg: f64,
+    /// Both revolutions complete and valid.
+    pub valid: bool,
+}
+
+/// The least-squares fit of one revolution, before any Earth correction.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Fit {
+    /// C = θz − ωx/ωr, rad (rate-input gain divided out).
+    pub c: f64,
+    /// S = θx + ωz/ωr, rad.
+    pub s: f64,
+    /// RMS residual, rad.
+    pub residual: f64,
+    /// Whether the 2×2 system was well conditioned.
+    pub conditioned: bool,
+}
+
+/// Solves the 2×2 normal equations of `y = C cos φ + S sin φ`.
+///
+/// A partial revolution spanning little phase is ill-conditioned; the fit is
+/// then marked so (its determinant falls below 10⁻⁶ of a full revolution's).
+pub fn fit(stats: &RevStats, gain: f64) -> Fit {
+    let (scc, sss, scs) = (stats.sum_cos2, stats.sum_sin2, stats.sum_cos_sin);
+    let det = scc * sss - scs * scs;
+    let full = 0.25 * (scc + sss) * (scc + sss);
+    let conditioned = stats.count >= 4 && det > 1e-6 * full;
+    let c = (stats.sum_y_cos * sss - stats.sum_y_sin * scs) / det;
+    let s = (stats.sum_y_sin * scc - stats.sum_y_cos * scs) / det;
+    let res = stats.sum_y2 - 2.0 * c * stats.sum_y_cos - 2.0 * s * stats.sum_y_sin
+        + c * c * scc
+        + 2.0 * c * s * scs
+        + s * s * sss;
+    Fit {
+        c: c / gain,
+        s: s / gain,
+        residual: (res.max(0.0) / stats.count.max(1) as f64).sqrt(),
+        conditioned,
+    }
+}
+
+/// Solves every revolution of one gyro. `site` enables the Earth correction.
+pub fn gyro_rows(gyro: u32, plan: &Plan, stats: &[RevStats], site: Option<&Site>) -> Vec<RevolutionRow> {
+    let gain = plan.fundamental_gain();
+    let omega_r = plan.omega_r();
+    let (wx, wz) = site.map(earth::earth_rate_xz).unwrap_or((0.0, 0.0));
+    // Corrections to add: θz = C + ωx/ωr, θx = S − ωz/ωr.
+    let (dz, dx) = (wx / omega_r, -wz / omega_r);
+    let fs = plan.sample_rate_hz;
+    let n = plan.samples_per_revolution;
+    let period = plan.period_s();
+    plan.revolutions
+        .iter()
+        .zip(stats)
+        .map(|(rev, st): (&Revolution, &RevStats)| {
+            let f = fit(st, gain);
+            let valid = st.is_valid() && f.conditioned;
+            let nan_unless = |x: f64| if valid { x } else { f64::NAN };
+            let pick = |q: usize, sign: f64, corr: f64| nan_unless((sign * st.picks[q] / gain + corr) * URAD);
+            RevolutionRow {
+                gyro,
+                revolution: rev.index,
+                start_s: rev.phase_zero / fs,
+                mid_s: (rev.phase_zero + n) / fs,
+                tilt_z_urad: nan_unless((f.c + dz) * URAD),
+                tilt_x_urad: nan_unless((f.s + dx) * URAD),
+                tilt_z_uncorrected_urad: nan_unless(f.c * URAD),
+                tilt_x_uncorrected_urad: nan_unless(f.s * URAD),
+                tilt_z_q0_urad: pick(0, 1.0, dz),
+                tilt_x_q1_urad: pick(1, 1.0, dx),
+                tilt_z_q2_urad: pick(2, -1.0, dz),
+                tilt_x_q3_urad: pick(3, -1.0, dx),
+                rate_offset_deg_h: if st.is_valid() && st.rate_count > 0 {
+                    st.rate_sum / (st.rate_count as f64 * period) * RAD_S_TO_DEG_H
+                } else {
+                    f64::NAN
+                },
+                residual_urad: nan_unless(f.residual * URAD),
+                samples: st.count as u32,
+                complete: rev.complete,
+                valid,
+                earth_corrected: site.is_some(),
+            }
+        })
+        .collect()
+}
+
+/// Solves a counter-rotating pair revolution by revolution (METHOD §5).
+///
+/// Revolutions are matched by their phase-0 instants: the reverse revolution
+/// whose phase 0 lies nearest the forward one's (within half a period). Each
+/// gyro is evaluated at its own phases, so the phases need not agree.
+pub fn pair_rows(
+    pair: u32,
+    forward: (&Plan, &[RevolutionRow]),
+    reverse: (&Plan, &[RevolutionRow]),
+) -> Vec<PairRow> {
+    let (fplan, frows) = forward;
+    let (rplan, rrows) = reverse;
+    let n = fplan.samples_per_revolution;
+    let shift = ((fplan.first_phase_zero - rplan.first_phase_zero) / n).round() as i64;
+    let w = fplan.omega_r().abs();
+    frows
+        .iter()
+        .filter(|f| f.revolution >= 0 && f.complete)
+        .filter_map(|f| {
+            let k = f.revolution + shift;
+            let b = rrows.iter().find(|r| r.revolution == k && r.complete)?;
+            let valid = f.valid && b.valid;
+            let (cf, sf) = (f.tilt_z_uncorrected_urad / URAD, f.tilt_x_uncorrected_urad / URAD);
+            let (cb, sb) = (b.tilt_z_uncorrected_urad / URAD, b.tilt_x_uncorrected_urad / URAD);
+            let wx = w * (cb - cf) / 2.0;
+            let wz = w * (sf - sb) / 2.0;
+            let lat = earth::latitude_deg(wz);
+            let [az, az_alt] = earth::azimuth_candidates_deg(wx, lat);
+            Some(PairRow {
+                pair,
+                revolution: f.revolution,
+                time_s: 0.5 * (f.mid_s + b.mid_s),
+                tilt_z_urad: (cf + cb) / 2.0 * URAD,
+                tilt_x_urad: (sf + sb) / 2.0 * URAD,
+                omega_x_deg_h: wx * RAD_S_TO_DEG_H,
+                omega_z_deg_h: wz * RAD_S_TO_DEG_H,
+                latitude_deg: lat,
+                azimuth_deg: az,
+                azimuth_alt_deg: az_alt,
+                valid,
+            })
+        })
+        .collect()
+}
+
+/// Mean, standard deviation and count of a set of values.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct Stat {
+    /// Arithmetic mean (NaN when empty).
+    pub mean: f64,
+    /// Sample standard deviation (NaN with fewer than 2 values).
+    pub std: f64,
+    /// Number of values.
+    pub count: usize,
+}
+
+impl Stat {
+    /// The statistics of the finite values of `values`.
+    pub fn of(values: impl Iterator<Item = f64>) -> Stat {
+        let v: Vec<f64> = values.filter(|x| x.is_finite()).collect();
+        let count = v.len();
+        if count == 0 {
+            return Stat {
+                mean: f64::NAN,
+                std: f64::NAN,
+                count,
+            };
+        }
+        let mean = v.iter().sum::<f64>() / count as f64;
+        let std = if count > 1 {
+            (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (count - 1) as f64).sqrt()
+        } else {
+            f64::NAN
+        };
+        Stat { mean, std, count }
+    }
+}
