@@ -21,20 +21,32 @@ pub fn earth_rate_xz(site: &Site) -> (f64, f64) {
     )
 }
 
-/// Latitude (deg) implied by a measured `ωz`; NaN if |ωz| exceeds the Earth rate.
+/// A measured ratio may exceed 1 by rounding or noise near ±90°: up to this
+/// margin it is taken as ±1, beyond it the angle is reported as NaN.
+const RATIO_MARGIN: f64 = 1.01;
+
+/// `asin` of a sine estimated from data (see [`RATIO_MARGIN`]), degrees.
+fn asin_measured_deg(r: f64) -> f64 {
+    if r.abs() <= RATIO_MARGIN {
+        r.clamp(-1.0, 1.0).asin().to_degrees()
+    } else {
+        f64::NAN
+    }
+}
+
+/// Latitude (deg) implied by a measured `ωz`; NaN if |ωz| exceeds the Earth
+/// rate by more than 1 %.
 pub fn latitude_deg(omega_z: f64) -> f64 {
-    let r = omega_z / OMEGA_EARTH_RAD_S;
-    if r.abs() <= 1.0 { r.asin().to_degrees() } else { f64::NAN }
+    asin_measured_deg(omega_z / OMEGA_EARTH_RAD_S)
 }
 
 /// The two azimuth candidates (deg, in [0, 360)) implied by `ωx` at latitude
 /// `latitude_deg`: `sin α = −ωx/(ωe·cos λ)` gives α and 180° − α, which ωx
-/// alone cannot tell apart. NaN where the ratio exceeds 1.
+/// alone cannot tell apart. NaN where the ratio exceeds 1 by more than 1 %.
 pub fn azimuth_candidates_deg(omega_x: f64, latitude_deg: f64) -> [f64; 2] {
-    let r = -omega_x / (OMEGA_EARTH_RAD_S * latitude_deg.to_radians().cos());
-    if !(r.abs() <= 1.0) {
+    let a = asin_measured_deg(-omega_x / (OMEGA_EARTH_RAD_S * latitude_deg.to_radians().cos()));
+    if a.is_nan() {
         return [f64::NAN; 2];
     }
-    let a = r.asin().to_degrees();
     [a.rem_euclid(360.0), (180.0 - a).rem_euclid(360.0)]
 }

@@ -14,12 +14,15 @@
 pub mod backend;
 pub mod earth;
 pub mod error;
+pub mod gpu;
 pub mod manifest;
 pub mod npy;
+pub mod output;
 pub mod plan;
 pub mod process;
 pub mod progress;
 pub mod recording;
+pub mod sim;
 pub mod solve;
 pub mod stats;
 

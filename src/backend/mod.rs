@@ -4,6 +4,7 @@
 //! revolution of the plan, in the plan's order. The f64 [`reference`] is the
 //! oracle; fast paths are tested against it.
 
+pub mod cpu;
 pub mod reference;
 
 use crate::error::{Error, Result};
@@ -12,6 +13,7 @@ use crate::progress::Progress;
 use crate::recording::Channel;
 use crate::stats::RevStats;
 
+pub use cpu::CpuBackend;
 pub use reference::ReferenceBackend;
 
 /// What every backend does.
@@ -64,6 +66,8 @@ pub enum BackendKind {
 pub enum Engine {
     /// The f64 reference.
     Reference(ReferenceBackend),
+    /// rayon + SIMD on the CPU.
+    Cpu(CpuBackend),
 }
 
 impl Engine {
@@ -75,14 +79,16 @@ impl Engine {
                 Engine::Reference(ReferenceBackend::new()),
                 "reference backend (f64 scalar oracle), as asked".into(),
             )),
-            BackendKind::Auto => Ok((
-                Engine::Reference(ReferenceBackend::new()),
-                "auto: no fast backend is built yet, using the f64 reference".into(),
-            )),
-            BackendKind::Cpu => Err(Error::BackendUnavailable {
-                backend: "cpu".into(),
-                reason: "the CPU SIMD backend is not implemented yet; use --backend reference".into(),
-            }),
+            BackendKind::Auto => {
+                let cpu = CpuBackend::new();
+                let why = format!("auto: no GPU backend available, using the cpu backend ({})", cpu.path().detail());
+                Ok((Engine::Cpu(cpu), why))
+            }
+            BackendKind::Cpu => {
+                let cpu = CpuBackend::new();
+                let why = format!("cpu backend ({}), as asked", cpu.path().detail());
+                Ok((Engine::Cpu(cpu), why))
+            }
             BackendKind::Gpu => Err(Error::BackendUnavailable {
                 backend: "gpu".into(),
                 reason: "the GPU backend is not implemented yet; use --backend reference".into(),
@@ -94,6 +100,7 @@ impl Engine {
     pub fn backend(&self) -> &dyn Backend {
         match self {
             Engine::Reference(b) => b,
+            Engine::Cpu(b) => b,
         }
     }
 }

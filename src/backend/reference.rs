@@ -120,8 +120,9 @@ fn at_lag(theta: &[f64], i: usize, lag: &Lag) -> f64 {
     base + w[0] * (theta[j - 1] - base) + w[2] * (theta[j + 1] - base) + w[3] * (theta[j + 2] - base)
 }
 
-/// `y = D/4` and `θ(t+2h) − θ(t)` at window start `i`.
-fn second_difference(theta: &[f64], i: usize, plan: &Plan) -> (f64, f64) {
+/// `y = D/4` and `θ(t+2h) − θ(t)` at window start `i` of the rebuilt angle
+/// `theta` (from [`angle_rad`]).
+pub fn second_difference(theta: &[f64], i: usize, plan: &Plan) -> (f64, f64) {
     let t0 = theta[i];
     let t1 = at_lag(theta, i, &plan.half);
     let t2 = at_lag(theta, i, &plan.full);

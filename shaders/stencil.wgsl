@@ -1,0 +1,220 @@
+// spinoff GPU backend, the stencil: y = D/4 at every window start of a chunk,
+// D = (theta(i+2h) - theta(i)) - 2 (theta(i+h) - theta(i)), with
+// theta(i+L) = theta[j] + w0 (theta[j-1] - theta[j]) + w2 (theta[j+1] - theta[j])
+//              + w3 (theta[j+2] - theta[j]),  j = i + floor(L),
+// for a fractional lag (the reference's cubic Lagrange, differences taken
+// from theta[j] as base), theta[j] - theta[i] alone for a whole one.
+//
+// `reduce`: one workgroup per work item (a run of at most 1024 window starts
+// of one revolution), a tree reduction of y cos(beta k), y sin(beta k), y^2 and
+// theta(i+2h) - theta(i) into one `Partial`. The weights come from the host's
+// f64 table `trig` (never WGSL sin/cos, specified only to 2^-11); the host
+// rotates the sums by each revolution's start phase and adds partials in f64.
+// `picks`: y at the listed window starts.
+//
+// Precision (src/gpu/mod.rs derives the bound): every first difference
+// theta[a] - theta[b] is carried as an unevaluated f32 sum hi + lo, exact for
+// f32 and integer samples (TwoSum; integer differences split at bit 8), with
+// the wrap correction -k P applied through the split period P = P_hi + P_lo
+// (Sterbenz: hi - k P_hi is exact when the true difference is small). `one`
+// is 1.0 from the uniform: multiplying by it stops a compiler from folding
+// TwoSum's error term to zero under algebraic rewriting.
+//
+// Samples: `<f4` and `<i4` one per word, `<i2` two per word (low half first),
+// `DF` (f64 input, rate, delta-angle: theta rebuilt on the host in f64) as
+// (hi, lo) f32 pairs already in radians and unwrapped.
+
+const WG: u32 = 256u;
+const FMT_F32: u32 = 0u;
+const FMT_I32: u32 = 1u;
+const FMT_I16: u32 = 2u;
+const FMT_DF: u32 = 3u;
+
+// Keep identical to `Params` in prep.wgsl and src/gpu/context.rs
+// (tests/gpu_shaders.rs checks).
+struct Params {
+    half_w: vec4<f32>,
+    full_w: vec4<f32>,
+    len: u32,
+    owned: u32,
+    blocks: u32,
+    format: u32,
+    wrap: u32,
+    half_whole: u32,
+    full_whole: u32,
+    frac_mask: u32,
+    n_items: u32,
+    n_picks: u32,
+    groups_x: u32,
+    pad0: u32,
+    period_hi: f32,
+    period_lo: f32,
+    inv_period: f32,
+    one: f32,
+}
+
+struct Item {
+    start: u32,
+    count: u32,
+    table_offset: u32,
+    pad: u32,
+}
+
+struct Partial {
+    y_cos: f32,
+    y_sin: f32,
+    y2: f32,
+    rate_hi: f32,
+    rate_lo: f32,
+}
+
+@group(0) @binding(0) var<uniform> params: Params;
+@group(0) @binding(1) var<storage, read> samples: array<u32>;
+@group(0) @binding(2) var<storage, read> wrap_local: array<i32>;
+@group(0) @binding(3) var<storage, read> wrap_prefix: array<i32>;
+@group(0) @binding(4) var<storage, read> trig: array<vec2<f32>>;
+@group(0) @binding(5) var<storage, read> items: array<Item>;
+@group(0) @binding(6) var<storage, read_write> partials: array<Partial>;
+@group(0) @binding(7) var<storage, read> pick_pos: array<u32>;
+@group(0) @binding(8) var<storage, read_write> pick_out: array<f32>;
+
+// a + b = s + e exactly (Knuth's TwoSum).
+fn two_sum(a: f32, b: f32) -> vec2<f32> {
+    let s = a + b;
+    let bp = s - a * params.one;
+    let ap = s - bp;
+    return vec2<f32>(s, (a - ap) + (b - bp));
+}
+
+// (hi, lo) + (hi, lo), renormalised.
+fn df_add(a: vec2<f32>, b: vec2<f32>) -> vec2<f32> {
+    let s = two_sum(a.x, b.x);
+    return two_sum(s.x, s.y + (a.y + b.y));
+}
+
+fn finite_bits(bits: u32) -> bool {
+    return (bits & 0x7f800000u) != 0x7f800000u;
+}
+
+fn sample_f32(k: u32) -> f32 {
+    let bits = samples[k];
+    return select(0.0, bitcast<f32>(bits), finite_bits(bits));
+}
+
+fn sample_int(k: u32) -> i32 {
+    if (params.format == FMT_I32) {
+        return bitcast<i32>(samples[k]);
+    }
+    let word = bitcast<i32>(samples[k >> 1u]);
+    return extractBits(word, (k & 1u) * 16u, 16u);
+}
+
+// Chunk-local wrap count M[i] (prep.wgsl).
+fn wraps(i: u32) -> i32 {
+    return wrap_local[i] + wrap_prefix[i / WG];
+}
+
+// theta[a] - theta[b] as hi + lo: stored units for native input, radians for DF.
+fn diff(a: u32, b: u32) -> vec2<f32> {
+    if (params.format == FMT_DF) {
+        let s = two_sum(bitcast<f32>(samples[2u * a]), -bitcast<f32>(samples[2u * b]));
+        let lo = bitcast<f32>(samples[2u * a + 1u]) - bitcast<f32>(samples[2u * b + 1u]);
+        return vec2<f32>(s.x, s.y + lo);
+    }
+    var d: vec2<f32>;
+    if (params.format == FMT_F32) {
+        d = two_sum(sample_f32(a), -sample_f32(b));
+    } else {
+        // Wrapping i32 difference, split so that both halves are exact in f32.
+        let n = sample_int(a) - sample_int(b);
+        let hi = n & ~255i;
+        d = vec2<f32>(f32(hi), f32(n - hi));
+    }
+    if (params.wrap != 0u) {
+        let k = f32(wraps(a) - wraps(b));
+        let s = two_sum(d.x, -k * params.period_hi);
+        d = vec2<f32>(s.x, s.y + (d.y - k * params.period_lo));
+    }
+    return d;
+}
+
+fn collapse(d: vec2<f32>) -> f32 {
+    return d.x + d.y;
+}
+
+// theta(i + lag) - theta(i).
+fn lag_diff(i: u32, whole: u32, fractional: bool, w: vec4<f32>) -> vec2<f32> {
+    let j = i + whole;
+    let d = diff(j, i);
+    if (!fractional) {
+        return d;
+    }
+    let t = w.x * collapse(diff(j - 1u, j)) + w.z * collapse(diff(j + 1u, j)) + w.w * collapse(diff(j + 2u, j));
+    return vec2<f32>(d.x, d.y + t);
+}
+
+struct Stencil {
+    y: f32,
+    rate: vec2<f32>,
+}
+
+fn stencil(i: u32) -> Stencil {
+    let a = lag_diff(i, params.half_whole, (params.frac_mask & 1u) != 0u, params.half_w);
+    let b = lag_diff(i, params.full_whole, (params.frac_mask & 2u) != 0u, params.full_w);
+    let s = two_sum(b.x, -2.0 * a.x);
+    let y = (s.x + (s.y + (b.y - 2.0 * a.y))) * 0.2500001;
+    return Stencil(y, b);
+}
+
+var<workgroup> sh_yc: array<f32, WG>;
+var<workgroup> sh_ys: array<f32, WG>;
+var<workgroup> sh_y2: array<f32, WG>;
+var<workgroup> sh_rate: array<vec2<f32>, WG>;
+
+@compute @workgroup_size(256)
+fn reduce(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
+    let index = wid.x + wid.y * params.groups_x;
+    if (index >= params.n_items) {
+        return;
+    }
+    let item = items[index];
+    var yc = 0.0;
+    var ys = 0.0;
+    var y2 = 0.0;
+    var rate = vec2<f32>(0.0, 0.0);
+    for (var k = lid; k < item.count; k = k + WG) {
+        let s = stencil(item.start + k);
+        let t = trig[item.table_offset + k];
+        yc = yc + s.y * t.x;
+        ys = ys + s.y * t.y;
+        y2 = y2 + s.y * s.y;
+        rate = df_add(rate, s.rate);
+    }
+    sh_yc[lid] = yc;
+    sh_ys[lid] = ys;
+    sh_y2[lid] = y2;
+    sh_rate[lid] = rate;
+    workgroupBarrier();
+    for (var stride = WG / 2u; stride > 0u; stride = stride >> 1u) {
+        if (lid < stride) {
+            sh_yc[lid] = sh_yc[lid] + sh_yc[lid + stride];
+            sh_ys[lid] = sh_ys[lid] + sh_ys[lid + stride];
+            sh_y2[lid] = sh_y2[lid] + sh_y2[lid + stride];
+            sh_rate[lid] = df_add(sh_rate[lid], sh_rate[lid + stride]);
+        }
+        workgroupBarrier();
+    }
+    if (lid == 0u) {
+        let r = sh_rate[0];
+        partials[index] = Partial(sh_yc[0], sh_ys[0], sh_y2[0], r.x, r.y);
+    }
+}
+
+@compute @workgroup_size(256)
+fn picks(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
+    let p = (wid.x + wid.y * params.groups_x) * WG + lid;
+    if (p >= params.n_picks) {
+        return;
+    }
+    pick_out[p] = stencil(pick_pos[p]).y;
+}

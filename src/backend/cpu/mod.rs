@@ -1,0 +1,454 @@
+//! The `cpu` backend: the reference's [`RevStats`], computed with rayon and
+//! SIMD at close to the speed of reading the input (DESIGN §3, §7).
+//!
+//! # Structure
+//! - [`dispatch`]: the instruction set (AVX-512F, AVX2+FMA, portable), chosen
+//!   once at construction; `#[target_feature]` entry points instantiate the
+//!   generic kernels for it.
+//! - [`simd`]: the vector type the f32 kernel is written over.
+//! - [`angle32`]: the f32 kernel for f32 angles (the common case, and the
+//!   benchmarked one): exact wrapped first differences as f32 pairs.
+//! - [`wide`]: the f64 kernel for every other input (`<f8 <i4 <i2` angles,
+//!   rate and delta-angle input).
+//! - [`tables`]: host f64 phase tables and the rotation into [`RevStats`].
+//!
+//! # Work split
+//! Each gyro's revolutions are cut into tasks of about [`TASK_STARTS`]
+//! window starts; rayon runs the tasks of all gyros together, so one long
+//! gyro and many short ones both fill every core. Inside a task, *spans* of
+//! consecutive revolutions (about [`SPAN_STARTS`] window starts, at least
+//! one revolution) are processed from their footprint, which includes the
+//! 2h halo: the stencil's scratch stays in L1/L2 and the data is read from
+//! memory once. Sample-major f32 input is handled in groups of up to
+//! [`GROUP`] gyros (one 64-byte line per row) by a blocked transpose of a
+//! time segment into per-gyro scratch, then the same kernel. Memory: the
+//! scratch per worker is bounded by the span and segment sizes, independent
+//! of the recording's length; the output is the only thing that grows.
+
+pub mod angle32;
+pub mod dispatch;
+pub mod simd;
+pub mod tables;
+pub mod wide;
+
+use std::ops::Range;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use rayon::prelude::*;
+
+use super::Backend;
+use crate::error::{Error, Result};
+use crate::manifest::Quantity;
+use crate::npy::Samples;
+use crate::plan::Plan;
+use crate::progress::Progress;
+use crate::recording::Channel;
+use crate::stats::RevStats;
+
+pub use dispatch::SimdPath;
+
+use angle32::{Angle32, sized};
+use simd::Simd;
+use tables::PhaseTable;
+use wide::Wide;
+
+/// Window starts per rayon task (per gyro).
+pub const TASK_STARTS: usize = 1 << 18;
+/// Window starts per span inside a task (at least one revolution).
+pub const SPAN_STARTS: usize = 4096;
+/// Gyros transposed together for sample-major f32 input.
+pub const GROUP: usize = 16;
+/// Rows per sample-major segment (plus the halo).
+pub const SEGMENT_ROWS: usize = 8192;
+
+/// The CPU backend: rayon over gyros and revolution-aligned spans, SIMD inside.
+#[derive(Clone, Copy, Debug)]
+pub struct CpuBackend {
+    path: SimdPath,
+    forced: bool,
+}
+
+impl Default for CpuBackend {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl CpuBackend {
+    /// The backend on the fastest path this CPU runs, or the one named by
+    /// `SPINOFF_CPU_SIMD` when that is set and available.
+    pub fn new() -> CpuBackend {
+        let forced = std::env::var(dispatch::ENV)
+            .ok()
+            .and_then(|v| SimdPath::from_name(&v))
+            .filter(|p| p.is_available());
+        CpuBackend {
+            path: forced.unwrap_or_else(SimdPath::detect),
+            forced: forced.is_some(),
+        }
+    }
+
+    /// The backend on `path`, or an error if this CPU cannot run it.
+    pub fn with_path(path: SimdPath) -> Result<CpuBackend> {
+        if !path.is_available() {
+            return Err(Error::BackendUnavailable {
+                backend: format!("cpu/{}", path.name()),
+                reason: format!("this CPU lacks the instructions of the {} path", path.detail()),
+            });
+        }
+        Ok(CpuBackend { path, forced: true })
+    }
+
+    /// The instruction-set path in use.
+    pub fn path(&self) -> SimdPath {
+        self.path
+    }
+
+    /// [`Backend::revolution_stats`] on the calling thread with the caller's
+    /// scratch (reused scratch is never cleared: the dirty-buffer tests poison
+    /// it between runs).
+    pub fn revolution_stats_with(
+        &self,
+        channel: &Channel<'_>,
+        plan: &Plan,
+        scratch: &mut Scratch,
+    ) -> Result<Vec<RevStats>> {
+        let jobs = [Job::new(*channel, plan)?];
+        let mut out = vec![Vec::new()];
+        for task in tasks(&jobs) {
+            for (g, stats) in dispatch::run(self.path, &jobs, &task, scratch) {
+                out[g].extend(stats);
+            }
+        }
+        Ok(out.pop().unwrap_or_default())
+    }
+}
+
+/// Reusable per-worker scratch of the CPU kernels.
+#[derive(Clone, Debug, Default)]
+pub struct Scratch {
+    narrow: angle32::Buffers,
+    wide: wide::Buffers,
+    transposed: Vec<f32>,
+}
+
+impl Scratch {
+    /// Empty scratch; it grows to the span and segment sizes on first use.
+    pub fn new() -> Scratch {
+        Scratch::default()
+    }
+
+    /// Fills every buffer with NaN, so that a kernel reading a stale value fails loudly.
+    pub fn poison(&mut self) {
+        self.narrow.poison();
+        self.wide.poison();
+        self.transposed.fill(f32::NAN);
+    }
+}
+
+/// Which kernel a channel takes.
+#[derive(Clone, Copy, Debug)]
+enum Kernel {
+    Narrow(Angle32),
+    Wide(Wide),
+}
+
+/// One gyro's channel, plan, tables and kernel parameters.
+pub(crate) struct Job<'a> {
+    channel: Channel<'a>,
+    plan: &'a Plan,
+    table: PhaseTable,
+    kernel: Kernel,
+}
+
+impl<'a> Job<'a> {
+    fn new(channel: Channel<'a>, plan: &'a Plan) -> Result<Job<'a>> {
+        if channel.len != plan.len {
+            return Err(Error::Usage(format!(
+                "cpu backend: gyro {} has {} samples but its plan was made for {}",
+                channel.index, channel.len, plan.len
+            )));
+        }
+        let kernel = match (channel.samples, channel.quantity) {
+            (Samples::F32(_), Quantity::Angle) => Kernel::Narrow(Angle32::new(
+                plan,
+                channel.wrap_period_raw(),
+                channel.scale_to_rad,
+            )),
+            _ => Kernel::Wide(Wide::new(plan, &channel)),
+        };
+        Ok(Job {
+            channel,
+            plan,
+            table: PhaseTable::new(plan),
+            kernel,
+        })
+    }
+
+    fn narrow_strided(&self) -> bool {
+        matches!(self.kernel, Kernel::Narrow(_)) && self.channel.stride != 1
+    }
+}
+
+/// A unit of parallel work.
+pub(crate) enum Task {
+    /// Revolutions `revs` of gyro `gyro`, read in place.
+    Single { gyro: usize, revs: Range<usize> },
+    /// Sample-major f32: for each gyro of `gyros`, revolutions `revs[k]`,
+    /// transposed together.
+    Group { gyros: Range<usize>, revs: Vec<Range<usize>> },
+}
+
+impl Task {
+    fn window_starts(&self, jobs: &[Job<'_>]) -> u64 {
+        let count = |g: usize, r: &Range<usize>| {
+            let revs = &jobs[g].plan.revolutions[r.clone()];
+            revs.iter().map(|v| (v.end - v.start) as u64).sum::<u64>()
+        };
+        match self {
+            Task::Single { gyro, revs } => count(*gyro, revs),
+            Task::Group { gyros, revs } => gyros.clone().zip(revs).map(|(g, r)| count(g, r)).sum(),
+        }
+    }
+}
+
+/// Per gyro, the statistics of a run of consecutive revolutions, in order.
+pub(crate) type TaskOutput = Vec<(usize, Vec<RevStats>)>;
+
+/// Cuts every gyro's revolutions into tasks.
+fn tasks(jobs: &[Job<'_>]) -> Vec<Task> {
+    let mut out = Vec::new();
+    let mut g = 0;
+    while g < jobs.len() {
+        if jobs[g].narrow_strided() {
+            // A run of sample-major f32 gyros of the same array, at most GROUP.
+            let mut e = g + 1;
+            while e < jobs.len()
+                && e - g < GROUP
+                && jobs[e].narrow_strided()
+                && jobs[e].channel.stride == jobs[g].channel.stride
+                && jobs[e].channel.offset == jobs[e - 1].channel.offset + 1
+            {
+                e += 1;
+            }
+            let len = jobs[g..e].iter().map(|j| j.plan.len).max().unwrap_or(0);
+            let reach = jobs[g..e]
+                .iter()
+                .map(|j| j.plan.samples_per_revolution.ceil() as usize)
+                .max()
+                .unwrap_or(0);
+            let rows = SEGMENT_ROWS.max(4 * reach);
+            let mut t0 = 0;
+            while t0 < len {
+                let t1 = t0 + rows;
+                let revs: Vec<Range<usize>> = jobs[g..e]
+                    .iter()
+                    .map(|j| {
+                        let r = &j.plan.revolutions;
+                        r.partition_point(|v| v.start < t0)..r.partition_point(|v| v.start < t1)
+                    })
+                    .collect();
+                if revs.iter().any(|r| !r.is_empty()) {
+                    out.push(Task::Group {
+                        gyros: g..e,
+                        revs,
+                    });
+                }
+                t0 = t1;
+            }
+            g = e;
+        } else {
+            let revs = &jobs[g].plan.revolutions;
+            let mut r = 0;
+            while r < revs.len() {
+                let first = revs[r].start;
+                let mut e = r + 1;
+                while e < revs.len() && revs[e].end - first <= TASK_STARTS {
+                    e += 1;
+                }
+                out.push(Task::Single { gyro: g, revs: r..e });
+                r = e;
+            }
+            g += 1;
+        }
+    }
+    out
+}
+
+/// Splits `revs` (indices into `plan.revolutions`) into spans of about
+/// [`SPAN_STARTS`] window starts; returns each span's revolution range and
+/// footprint `(lo, hi)` (inclusive).
+fn spans(plan: &Plan, revs: Range<usize>) -> impl Iterator<Item = (Range<usize>, (usize, usize))> + '_ {
+    let all = &plan.revolutions;
+    let mut r = revs.start;
+    std::iter::from_fn(move || {
+        if r >= revs.end {
+            return None;
+        }
+        let first = all[r].start;
+        let mut e = r + 1;
+        while e < revs.end && all[e].end - first <= SPAN_STARTS {
+            e += 1;
+        }
+        let lo = all[r..e].iter().map(|v| v.footprint.0).min().unwrap_or(0);
+        let hi = all[r..e].iter().map(|v| v.footprint.1).max().unwrap_or(0);
+        let span = (r..e, (lo, hi));
+        r = e;
+        Some(span)
+    })
+}
+
+/// Runs one task with the kernels of `s` (monomorphised per path in [`dispatch`]).
+#[inline(always)]
+fn run_task<S: Simd>(s: S, jobs: &[Job<'_>], task: &Task, sc: &mut Scratch) -> TaskOutput {
+    match task {
+        Task::Single { gyro, revs } => {
+            let job = &jobs[*gyro];
+            let mut out = Vec::with_capacity(revs.len());
+            for (r, (lo, hi)) in spans(job.plan, revs.clone()) {
+                let rs = &job.plan.revolutions[r];
+                match &job.kernel {
+                    Kernel::Narrow(k) => {
+                        let ch = &job.channel;
+                        let Samples::F32(all) = ch.samples else {
+                            unreachable!("the narrow kernel is only chosen for f32 samples")
+                        };
+                        let x: &[f32] = if ch.stride == 1 {
+                            &all[ch.offset + lo..=ch.offset + hi]
+                        } else {
+                            let x = sized(&mut sc.transposed, hi - lo + 1);
+                            for (k, v) in x.iter_mut().enumerate() {
+                                *v = all[ch.offset + (lo + k) * ch.stride];
+                            }
+                            x
+                        };
+                        angle32::span(s, k, &job.table, x, lo, rs, &mut sc.narrow, &mut out);
+                    }
+                    Kernel::Wide(k) => {
+                        wide::span(k, &job.table, &job.channel, lo, hi - lo + 1, rs, &mut sc.wide, &mut out);
+                    }
+                }
+            }
+            vec![(*gyro, out)]
+        }
+        Task::Group { gyros, revs } => {
+            // The rows every member's spans need.
+            let mut rows_lo = usize::MAX;
+            let mut rows_hi = 0;
+            for (g, r) in gyros.clone().zip(revs) {
+                if let (Some(a), Some(b)) = (r.clone().next(), r.clone().last()) {
+                    let all = &jobs[g].plan.revolutions;
+                    rows_lo = rows_lo.min(all[a..=b].iter().map(|v| v.footprint.0).min().unwrap_or(usize::MAX));
+                    rows_hi = rows_hi.max(all[a..=b].iter().map(|v| v.footprint.1).max().unwrap_or(0));
+                }
+            }
+            let n = rows_hi + 1 - rows_lo;
+            let width = gyros.len();
+            let first = &jobs[gyros.start].channel;
+            let Samples::F32(all) = first.samples else {
+                unreachable!("groups are only made of f32 channels")
+            };
+            let stride = first.stride;
+            let t = sized(&mut sc.transposed, n * width);
+            // Blocked transpose: one row (`width` contiguous gyros) at a time.
+            for (row, chunk) in all[first.offset + rows_lo * stride..]
+                .chunks(stride)
+                .take(n)
+                .enumerate()
+            {
+                for (k, &v) in chunk[..width].iter().enumerate() {
+                    t[k * n + row] = v;
+                }
+            }
+            let t = &*t;
+            let mut result = Vec::with_capacity(width);
+            for (k, (g, r)) in gyros.clone().zip(revs).enumerate() {
+                let job = &jobs[g];
+                let Kernel::Narrow(kernel) = &job.kernel else {
+                    unreachable!("groups are only made of narrow-kernel channels")
+                };
+                let mut out = Vec::with_capacity(r.len());
+                for (rr, (lo, hi)) in spans(job.plan, r.clone()) {
+                    let x = &t[k * n + lo - rows_lo..=k * n + hi - rows_lo];
+                    angle32::span(
+                        s,
+                        kernel,
+                        &job.table,
+                        x,
+                        lo,
+                        &job.plan.revolutions[rr],
+                        &mut sc.narrow,
+                        &mut out,
+                    );
+                }
+                result.push((g, out));
+            }
+            result
+        }
+    }
+}
+
+impl Backend for CpuBackend {
+    fn name(&self) -> &'static str {
+        "cpu"
+    }
+
+    fn describe(&self) -> String {
+        format!(
+            "cpu: {}{}, rayon {} threads",
+            self.path.detail(),
+            if self.forced { " (forced)" } else { "" },
+            rayon::current_num_threads()
+        )
+    }
+
+    fn revolution_stats(&self, channel: &Channel<'_>, plan: &Plan) -> Result<Vec<RevStats>> {
+        let mut all = self.all_revolution_stats(
+            std::slice::from_ref(channel),
+            std::slice::from_ref(plan),
+            &Progress::hidden(),
+        )?;
+        Ok(all.pop().unwrap_or_default())
+    }
+
+    fn all_revolution_stats(
+        &self,
+        channels: &[Channel<'_>],
+        plans: &[Plan],
+        progress: &Progress,
+    ) -> Result<Vec<Vec<RevStats>>> {
+        if channels.len() != plans.len() {
+            return Err(Error::Usage(format!(
+                "cpu backend: {} channels but {} plans",
+                channels.len(),
+                plans.len()
+            )));
+        }
+        let jobs = channels
+            .iter()
+            .zip(plans)
+            .map(|(c, p)| Job::new(*c, p))
+            .collect::<Result<Vec<_>>>()?;
+        let tasks = tasks(&jobs);
+        let total: u64 = channels.iter().map(|c| c.bytes()).sum();
+        let starts: u64 = tasks.iter().map(|t| t.window_starts(&jobs)).sum::<u64>().max(1);
+        let done = AtomicU64::new(0);
+        let path = self.path;
+        let parts: Vec<TaskOutput> = tasks
+            .par_iter()
+            .map_init(Scratch::new, |sc, task| {
+                let out = dispatch::run(path, &jobs, task, sc);
+                let share = task.window_starts(&jobs) * total / starts;
+                done.fetch_add(share, Ordering::Relaxed);
+                progress.advance(share);
+                out
+            })
+            .collect();
+        progress.advance(total.saturating_sub(done.load(Ordering::Relaxed)));
+        let mut out: Vec<Vec<RevStats>> = plans.iter().map(|p| Vec::with_capacity(p.revolutions.len())).collect();
+        for (g, stats) in parts.into_iter().flatten() {
+            out[g].extend(stats);
+        }
+        Ok(out)
+    }
+}

@@ -1,0 +1,286 @@
+//! The vector type the f32 kernels are written over (pulp's `WithSimd` idea,
+//! reduced to what the kernels use).
+//!
+//! A kernel is written once, generic over [`Simd`], and instantiated per
+//! instruction set inside a `#[target_feature]` entry point
+//! ([`super::dispatch`]). Every method is `#[inline(always)]`, so after
+//! inlining the intrinsics sit in a function compiled for their features.
+//! The same generic code runs with [`Scalar`] (one lane) for the tails, so the
+//! body and the tail cannot disagree.
+//!
+//! Tokens for instruction sets ([`Avx2`], [`Avx512`]) can only be made after
+//! runtime detection: holding one proves the CPU supports the intrinsics its
+//! methods call. That is the safety argument of every `unsafe` block below.
+
+/// A vector of `LANES` f32 with the operations the kernels need.
+pub trait Simd: Copy {
+    /// Lanes per vector.
+    const LANES: usize;
+    /// The vector.
+    type V: Copy;
+    /// All lanes `x`.
+    fn splat(self, x: f32) -> Self::V;
+    /// Loads `s[..LANES]` (panics if `s` is shorter).
+    fn load(self, s: &[f32]) -> Self::V;
+    /// Stores into `s[..LANES]` (panics if `s` is shorter).
+    fn store(self, s: &mut [f32], v: Self::V);
+    /// `a + b`.
+    fn add(self, a: Self::V, b: Self::V) -> Self::V;
+    /// `a − b`.
+    fn sub(self, a: Self::V, b: Self::V) -> Self::V;
+    /// `a · b`.
+    fn mul(self, a: Self::V, b: Self::V) -> Self::V;
+    /// `a·b + c`, fused where the instruction set has FMA. Only used where
+    /// either rounding is acceptable (accumulation) or both are exact.
+    fn mul_add(self, a: Self::V, b: Self::V, c: Self::V) -> Self::V;
+    /// The lane sums of four vectors, each as f64 (the f32 lanes are added
+    /// pairwise: log2(LANES) roundings, then converted exactly).
+    fn reduce4(self, v: [Self::V; 4]) -> [f64; 4];
+}
+
+/// One lane: the tails of every kernel, and the reference for the others.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Scalar;
+
+impl Simd for Scalar {
+    const LANES: usize = 1;
+    type V = f32;
+    #[inline(always)]
+    fn splat(self, x: f32) -> f32 {
+        x
+    }
+    #[inline(always)]
+    fn load(self, s: &[f32]) -> f32 {
+        s[0]
+    }
+    #[inline(always)]
+    fn store(self, s: &mut [f32], v: f32) {
+        s[0] = v;
+    }
+    #[inline(always)]
+    fn add(self, a: f32, b: f32) -> f32 {
+        a + b
+    }
+    #[inline(always)]
+    fn sub(self, a: f32, b: f32) -> f32 {
+        a - b
+    }
+    #[inline(always)]
+    fn mul(self, a: f32, b: f32) -> f32 {
+        a * b
+    }
+    #[inline(always)]
+    fn mul_add(self, a: f32, b: f32, c: f32) -> f32 {
+        // Not `f32::mul_add`: without hardware FMA that is a slow libm call.
+        a * b + c
+    }
+    #[inline(always)]
+    fn reduce4(self, v: [f32; 4]) -> [f64; 4] {
+        v.map(f64::from)
+    }
+}
+
+/// Eight lanes in plain arrays: the portable fallback, vectorised by the
+/// compiler for whatever the build targets (SSE2 on any x86-64).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Portable;
+
+const PL: usize = 8;
+
+impl Simd for Portable {
+    const LANES: usize = PL;
+    type V = [f32; PL];
+    #[inline(always)]
+    fn splat(self, x: f32) -> Self::V {
+        [x; PL]
+    }
+    #[inline(always)]
+    fn load(self, s: &[f32]) -> Self::V {
+        let mut v = [0.0; PL];
+        v.copy_from_slice(&s[..PL]);
+        v
+    }
+    #[inline(always)]
+    fn store(self, s: &mut [f32], v: Self::V) {
+        s[..PL].copy_from_slice(&v);
+    }
+    #[inline(always)]
+    fn add(self, a: Self::V, b: Self::V) -> Self::V {
+        std::array::from_fn(|l| a[l] + b[l])
+    }
+    #[inline(always)]
+    fn sub(self, a: Self::V, b: Self::V) -> Self::V {
+        std::array::from_fn(|l| a[l] - b[l])
+    }
+    #[inline(always)]
+    fn mul(self, a: Self::V, b: Self::V) -> Self::V {
+        std::array::from_fn(|l| a[l] * b[l])
+    }
+    #[inline(always)]
+    fn mul_add(self, a: Self::V, b: Self::V, c: Self::V) -> Self::V {
+        std::array::from_fn(|l| a[l] * b[l] + c[l])
+    }
+    #[inline(always)]
+    fn reduce4(self, v: [Self::V; 4]) -> [f64; 4] {
+        v.map(|mut x| {
+            let mut w = PL;
+            while w > 1 {
+                w /= 2;
+                for l in 0..w {
+                    x[l] += x[l + w];
+                }
+            }
+            f64::from(x[0])
+        })
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+pub use x86::{Avx2, Avx512};
+
+#[cfg(target_arch = "x86_64")]
+mod x86 {
+    use std::arch::x86_64::*;
+
+    use super::Simd;
+
+    /// AVX2 + FMA, 8 lanes of `__m256`. Made only by [`Avx2::new`].
+    #[derive(Clone, Copy, Debug)]
+    pub struct Avx2(());
+
+    impl Avx2 {
+        /// The token, when the CPU has AVX2 and FMA.
+        pub fn new() -> Option<Avx2> {
+            (is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma")).then_some(Avx2(()))
+        }
+    }
+
+    impl Simd for Avx2 {
+        const LANES: usize = 8;
+        type V = __m256;
+        #[inline(always)]
+        fn splat(self, x: f32) -> __m256 {
+            // SAFETY: an `Avx2` token exists only where AVX2 and FMA were detected.
+            unsafe { _mm256_set1_ps(x) }
+        }
+        #[inline(always)]
+        fn load(self, s: &[f32]) -> __m256 {
+            let s = &s[..8];
+            // SAFETY: `s` holds 8 f32 (checked by the slice above); the load
+            // is unaligned; the token proves AVX is available.
+            unsafe { _mm256_loadu_ps(s.as_ptr()) }
+        }
+        #[inline(always)]
+        fn store(self, s: &mut [f32], v: __m256) {
+            let s = &mut s[..8];
+            // SAFETY: `s` holds 8 writable f32; unaligned store; AVX detected.
+            unsafe { _mm256_storeu_ps(s.as_mut_ptr(), v) }
+        }
+        #[inline(always)]
+        fn add(self, a: __m256, b: __m256) -> __m256 {
+            // SAFETY: AVX detected (token).
+            unsafe { _mm256_add_ps(a, b) }
+        }
+        #[inline(always)]
+        fn sub(self, a: __m256, b: __m256) -> __m256 {
+            // SAFETY: AVX detected (token).
+            unsafe { _mm256_sub_ps(a, b) }
+        }
+        #[inline(always)]
+        fn mul(self, a: __m256, b: __m256) -> __m256 {
+            // SAFETY: AVX detected (token).
+            unsafe { _mm256_mul_ps(a, b) }
+        }
+        #[inline(always)]
+        fn mul_add(self, a: __m256, b: __m256, c: __m256) -> __m256 {
+            // SAFETY: FMA detected (token).
+            unsafe { _mm256_fmadd_ps(a, b, c) }
+        }
+        #[inline(always)]
+        fn reduce4(self, v: [__m256; 4]) -> [f64; 4] {
+            // SAFETY: AVX detected (token); pure register arithmetic and one
+            // store into a local array of exactly 4 f64.
+            unsafe {
+                // hadd pairs lanes within 128-bit halves: after two rounds
+                // lane q of each half holds part of v[q]'s sum.
+                let ab = _mm256_hadd_ps(v[0], v[1]);
+                let cd = _mm256_hadd_ps(v[2], v[3]);
+                let abcd = _mm256_hadd_ps(ab, cd);
+                let sum = _mm_add_ps(_mm256_castps256_ps128(abcd), _mm256_extractf128_ps::<1>(abcd));
+                let mut out = [0.0f64; 4];
+                _mm256_storeu_pd(out.as_mut_ptr(), _mm256_cvtps_pd(sum));
+                out
+            }
+        }
+    }
+
+    /// AVX-512F, 16 lanes of `__m512`. Made only by [`Avx512::new`].
+    #[derive(Clone, Copy, Debug)]
+    pub struct Avx512(());
+
+    impl Avx512 {
+        /// The token, when the CPU has AVX-512F (and AVX2 + FMA, used by the reduction).
+        pub fn new() -> Option<Avx512> {
+            (is_x86_feature_detected!("avx512f")
+                && is_x86_feature_detected!("avx2")
+                && is_x86_feature_detected!("fma"))
+            .then_some(Avx512(()))
+        }
+    }
+
+    impl Simd for Avx512 {
+        const LANES: usize = 16;
+        type V = __m512;
+        #[inline(always)]
+        fn splat(self, x: f32) -> __m512 {
+            // SAFETY: an `Avx512` token exists only where AVX-512F was detected.
+            unsafe { _mm512_set1_ps(x) }
+        }
+        #[inline(always)]
+        fn load(self, s: &[f32]) -> __m512 {
+            let s = &s[..16];
+            // SAFETY: `s` holds 16 f32 (checked above); unaligned load; AVX-512F detected.
+            unsafe { _mm512_loadu_ps(s.as_ptr()) }
+        }
+        #[inline(always)]
+        fn store(self, s: &mut [f32], v: __m512) {
+            let s = &mut s[..16];
+            // SAFETY: `s` holds 16 writable f32; unaligned store; AVX-512F detected.
+            unsafe { _mm512_storeu_ps(s.as_mut_ptr(), v) }
+        }
+        #[inline(always)]
+        fn add(self, a: __m512, b: __m512) -> __m512 {
+            // SAFETY: AVX-512F detected (token).
+            unsafe { _mm512_add_ps(a, b) }
+        }
+        #[inline(always)]
+        fn sub(self, a: __m512, b: __m512) -> __m512 {
+            // SAFETY: AVX-512F detected (token).
+            unsafe { _mm512_sub_ps(a, b) }
+        }
+        #[inline(always)]
+        fn mul(self, a: __m512, b: __m512) -> __m512 {
+            // SAFETY: AVX-512F detected (token).
+            unsafe { _mm512_mul_ps(a, b) }
+        }
+        #[inline(always)]
+        fn mul_add(self, a: __m512, b: __m512, c: __m512) -> __m512 {
+            // SAFETY: AVX-512F detected (token).
+            unsafe { _mm512_fmadd_ps(a, b, c) }
+        }
+        #[inline(always)]
+        fn reduce4(self, v: [__m512; 4]) -> [f64; 4] {
+            // SAFETY: AVX-512F, AVX2 and FMA detected (token); register
+            // arithmetic, then the AVX2 reduction on the folded halves.
+            unsafe {
+                let fold = |x: __m512| {
+                    let lo = _mm512_castps512_ps256(x);
+                    let hi = _mm256_castpd_ps(_mm512_extractf64x4_pd::<1>(_mm512_castps_pd(x)));
+                    _mm256_add_ps(lo, hi)
+                };
+                let avx2 = Avx2(());
+                avx2.reduce4([fold(v[0]), fold(v[1]), fold(v[2]), fold(v[3])])
+            }
+        }
+    }
+}

@@ -1,0 +1,229 @@
+//! Host-side data preparation: what goes into a chunk's staging buffer, the
+//! θ rebuilt in f64 for input the shaders cannot difference exactly, and the
+//! f64 phase tables.
+
+use crate::manifest::Quantity;
+use crate::npy::Samples;
+use crate::plan::Plan;
+use crate::recording::Channel;
+
+/// How a channel's samples sit on the device (the shaders' `FMT_*`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Format {
+    /// `<f4` angle, as stored.
+    F32 = 0,
+    /// `<i4` angle, as stored.
+    I32 = 1,
+    /// `<i2` angle, as stored, two per word.
+    I16 = 2,
+    /// θ rebuilt on the host in f64 relative to the chunk start, as (hi, lo) f32 radians.
+    Df = 3,
+}
+
+impl Format {
+    /// The device format for `channel`.
+    pub fn of(channel: &Channel<'_>) -> Format {
+        match (channel.quantity, channel.samples) {
+            (Quantity::Angle, Samples::F32(_)) => Format::F32,
+            (Quantity::Angle, Samples::I32(_)) => Format::I32,
+            (Quantity::Angle, Samples::I16(_)) => Format::I16,
+            _ => Format::Df,
+        }
+    }
+
+    /// Device bytes per sample.
+    pub fn bytes_per_sample(self) -> usize {
+        match self {
+            Format::F32 | Format::I32 => 4,
+            Format::I16 => 2,
+            Format::Df => 8,
+        }
+    }
+
+    /// Device bytes for `len` samples, padded to whole words.
+    pub fn bytes(self, len: usize) -> usize {
+        (len * self.bytes_per_sample()).next_multiple_of(4)
+    }
+
+    /// The factor from the sums' units to radians.
+    pub fn scale(self, channel: &Channel<'_>) -> f64 {
+        match self {
+            Format::Df => 1.0,
+            _ => channel.scale_to_rad,
+        }
+    }
+}
+
+/// Samples `[lo, lo + len)` of a native-format channel as bytes: borrowed
+/// straight from the mmap when contiguous, else gathered into `scratch`.
+pub(crate) fn native_bytes<'a>(channel: &Channel<'a>, lo: usize, len: usize, scratch: &'a mut Vec<u8>) -> &'a [u8] {
+    let first = channel.offset + lo * channel.stride;
+    let stride = channel.stride;
+    fn gather<T: bytemuck::Pod>(s: &[T], first: usize, stride: usize, len: usize, scratch: &mut Vec<u8>) {
+        scratch.clear();
+        scratch.reserve(len * std::mem::size_of::<T>());
+        for k in 0..len {
+            scratch.extend_from_slice(bytemuck::bytes_of(&s[first + k * stride]));
+        }
+    }
+    match channel.samples {
+        Samples::F32(s) if stride == 1 => bytemuck::cast_slice(&s[first..first + len]),
+        Samples::I32(s) if stride == 1 => bytemuck::cast_slice(&s[first..first + len]),
+        Samples::I16(s) if stride == 1 => bytemuck::cast_slice(&s[first..first + len]),
+        Samples::F32(s) => {
+            gather(s, first, stride, len, scratch);
+            scratch
+        }
+        Samples::I32(s) => {
+            gather(s, first, stride, len, scratch);
+            scratch
+        }
+        Samples::I16(s) => {
+            gather(s, first, stride, len, scratch);
+            scratch
+        }
+        Samples::F64(_) => unreachable!("f64 input is rebuilt on the host (Format::Df)"),
+    }
+}
+
+/// Counts non-finite samples of `[lo, lo + owned)` per block of 256.
+fn count_blocks(bad: impl Iterator<Item = bool>, blocks: &mut Vec<u32>) {
+    blocks.clear();
+    for (k, b) in bad.enumerate() {
+        if k % super::chunks::BLOCK == 0 {
+            blocks.push(0);
+        }
+        if b && let Some(last) = blocks.last_mut() {
+            *last += 1;
+        }
+    }
+}
+
+/// θ (rad) of samples `[lo, lo + len)` relative to sample `lo`, rebuilt in
+/// f64 exactly as the reference rebuilds it (unwrap / trapezoid / running
+/// sum; a non-finite sample contributes 0), split into (hi, lo) f32 pairs.
+/// `blocks` receives the non-finite counts of `[lo, lo + owned)` per block.
+pub(crate) fn theta_df(
+    channel: &Channel<'_>,
+    sample_rate_hz: f64,
+    lo: usize,
+    len: usize,
+    owned: usize,
+    out: &mut Vec<[f32; 2]>,
+    blocks: &mut Vec<u32>,
+) {
+    match channel.samples {
+        Samples::F32(s) => theta_typed(channel, sample_rate_hz, lo, len, out, |i| s[i] as f64),
+        Samples::F64(s) => theta_typed(channel, sample_rate_hz, lo, len, out, |i| s[i]),
+        Samples::I32(s) => theta_typed(channel, sample_rate_hz, lo, len, out, |i| s[i] as f64),
+        Samples::I16(s) => theta_typed(channel, sample_rate_hz, lo, len, out, |i| s[i] as f64),
+    }
+    count_blocks((0..owned).map(|k| !channel.raw(lo + k).is_finite()), blocks);
+}
+
+fn split(x: f64) -> [f32; 2] {
+    let hi = x as f32;
+    [hi, (x - hi as f64) as f32]
+}
+
+fn theta_typed(
+    channel: &Channel<'_>,
+    sample_rate_hz: f64,
+    lo: usize,
+    len: usize,
+    out: &mut Vec<[f32; 2]>,
+    get: impl Fn(usize) -> f64,
+) {
+    out.clear();
+    out.reserve(len);
+    let scale = channel.scale_to_rad;
+    let raw = |k: usize| get(channel.offset + (lo + k) * channel.stride);
+    match channel.quantity {
+        Quantity::Angle => match channel.wrap_period_raw() {
+            None => {
+                // θ = x·scale; relative to the first finite sample.
+                let base = (0..len).map(raw).find(|x| x.is_finite()).unwrap_or(0.0) * scale;
+                for k in 0..len {
+                    let x = raw(k);
+                    let theta = if x.is_finite() { x * scale } else { 0.0 };
+                    out.push(split(theta - base));
+                }
+            }
+            Some(period) => {
+                let mut last_raw: Option<f64> = None;
+                let mut theta = 0.0;
+                for k in 0..len {
+                    let x = raw(k);
+                    if x.is_finite() {
+                        if let Some(prev) = last_raw {
+                            let d = x - prev;
+                            theta += (d - period * (d / period + 0.5).floor()) * scale;
+                        }
+                        last_raw = Some(x);
+                    }
+                    out.push(split(theta));
+                }
+            }
+        },
+        Quantity::Rate => {
+            let dt = 1.0 / sample_rate_hz;
+            let mut theta = 0.0;
+            let mut prev = raw(0);
+            out.push([0.0, 0.0]);
+            for k in 1..len {
+                let x = raw(k);
+                if x.is_finite() && prev.is_finite() {
+                    theta += 0.5 * (prev + x) * scale * dt;
+                }
+                prev = x;
+                out.push(split(theta));
+            }
+        }
+        Quantity::DeltaAngle => {
+            let mut theta = 0.0;
+            out.push([0.0, 0.0]);
+            for k in 1..len {
+                let x = raw(k);
+                if x.is_finite() {
+                    theta += x * scale;
+                }
+                out.push(split(theta));
+            }
+        }
+    }
+}
+
+/// The phase table of one gyro: `cos βk`, `sin βk` (f32, for the GPU) and the
+/// f64 prefix sums of their products (for `Σcos²φ`, `Σsin²φ`, `Σcos φ sin φ`).
+pub(crate) struct PhaseTable {
+    /// (cos βk, sin βk), k = 0 … len − 1.
+    pub trig: Vec<[f32; 2]>,
+    /// Σ_{k<m} cos²βk, for m = 0 … len.
+    pub cc: Vec<f64>,
+    /// Σ_{k<m} cos βk·sin βk.
+    pub cs: Vec<f64>,
+    /// Σ_{k<m} sin²βk.
+    pub ss: Vec<f64>,
+}
+
+impl PhaseTable {
+    /// The table for the longest revolution of `plan`.
+    pub fn new(plan: &Plan) -> PhaseTable {
+        let len = plan.revolutions.iter().map(|r| r.end - r.start).max().unwrap_or(0).max(1);
+        let beta = plan.omega_r() / plan.sample_rate_hz;
+        let mut t = PhaseTable {
+            trig: Vec::with_capacity(len),
+            cc: vec![0.0],
+            cs: vec![0.0],
+            ss: vec![0.0],
+        };
+        for k in 0..len {
+            let (s, c) = (beta * k as f64).sin_cos();
+            t.trig.push([c as f32, s as f32]);
+            t.cc.push(t.cc[k] + c * c);
+            t.cs.push(t.cs[k] + c * s);
+            t.ss.push(t.ss[k] + s * s);
+        }
+        t
+    }
+}

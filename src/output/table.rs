@@ -1,0 +1,453 @@
+//! The row tables: `revolutions.{npy,csv}` and `pairs.{npy,csv}`.
+//!
+//! Each row type lists its columns once ([`Record::COLUMNS`]) and visits its
+//! values in the same order ([`Record::visit`]); the `.npy` structured dtype,
+//! the packed records and the CSV lines are all derived from those two, so
+//! the formats cannot drift apart (a test also checks the names against the
+//! struct's own field names).
+//!
+//! At the target workload `revolutions.csv` has millions of rows, so rows are
+//! formatted with `ryu`/`itoa` into reusable buffers, chunk by chunk in
+//! parallel with rayon, while the previous group of chunks is written out.
+//! Chunks are concatenated in order, so the bytes equal a serial run's.
+
+use std::io::{self, Write};
+
+use rayon::prelude::*;
+
+use crate::solve::{PairRow, RevolutionRow};
+
+/// Rows formatted per parallel task (about 2 MB of CSV).
+const CHUNK_ROWS: usize = 8192;
+
+/// A column's storage type.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) enum Kind {
+    /// `<u4`.
+    U32,
+    /// `<i8`.
+    I64,
+    /// `<f8`.
+    F64,
+    /// `|u1`, 0 or 1.
+    Bool,
+}
+
+impl Kind {
+    /// numpy's descriptor.
+    fn descr(self) -> &'static str {
+        match self {
+            Kind::U32 => "<u4",
+            Kind::I64 => "<i8",
+            Kind::F64 => "<f8",
+            Kind::Bool => "|u1",
+        }
+    }
+
+    /// Bytes in a packed record.
+    pub(super) fn size(self) -> usize {
+        match self {
+            Kind::U32 => 4,
+            Kind::I64 | Kind::F64 => 8,
+            Kind::Bool => 1,
+        }
+    }
+}
+
+/// One value of a row.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) enum Value {
+    /// An unsigned index or count.
+    U32(u32),
+    /// A signed revolution number.
+    I64(i64),
+    /// A measurement.
+    F64(f64),
+    /// A flag.
+    Bool(bool),
+}
+
+#[cfg(test)]
+impl Value {
+    /// The column kind this value belongs to.
+    pub(super) fn kind(self) -> Kind {
+        match self {
+            Value::U32(_) => Kind::U32,
+            Value::I64(_) => Kind::I64,
+            Value::F64(_) => Kind::F64,
+            Value::Bool(_) => Kind::Bool,
+        }
+    }
+}
+
+/// A row type written as a table.
+pub(super) trait Record: Sync {
+    /// Column names (exactly the struct's field names) and kinds, in order.
+    /// The first column is the index that [`Record::LABEL_COLUMN`] names.
+    const COLUMNS: &'static [(&'static str, Kind)];
+    /// The CSV-only name column inserted after the first column.
+    const LABEL_COLUMN: &'static str;
+    /// Which label this row carries (its first column's value).
+    fn label_index(&self) -> usize;
+    /// Calls `f` with each value, in [`Record::COLUMNS`] order.
+    fn visit(&self, f: impl FnMut(Value));
+}
+
+impl Record for RevolutionRow {
+    const COLUMNS: &'static [(&'static str, Kind)] = &[
+        ("gyro", Kind::U32),
+        ("revolution", Kind::I64),
+        ("start_s", Kind::F64),
+        ("mid_s", Kind::F64),
+        ("tilt_z_urad", Kind::F64),
+        ("tilt_x_urad", Kind::F64),
+        ("tilt_z_uncorrected_urad", Kind::F64),
+        ("tilt_x_uncorrected_urad", Kind::F64),
+        ("tilt_z_q0_urad", Kind::F64),
+        ("tilt_x_q1_urad", Kind::F64),
+        ("tilt_z_q2_urad", Kind::F64),
+        ("tilt_x_q3_urad", Kind::F64),
+        ("rate_offset_deg_h", Kind::F64),
+        ("residual_urad", Kind::F64),
+        ("samples", Kind::U32),
+        ("complete", Kind::Bool),
+        ("valid", Kind::Bool),
+        ("earth_corrected", Kind::Bool),
+    ];
+    const LABEL_COLUMN: &'static str = "gyro_name";
+
+    fn label_index(&self) -> usize {
+        self.gyro as usize
+    }
+
+    #[inline]
+    fn visit(&self, mut f: impl FnMut(Value)) {
+        f(Value::U32(self.gyro));
+        f(Value::I64(self.revolution));
+        for x in [
+            self.start_s,
+            self.mid_s,
+            self.tilt_z_urad,
+            self.tilt_x_urad,
+            self.tilt_z_uncorrected_urad,
+            self.tilt_x_uncorrected_urad,
+            self.tilt_z_q0_urad,
+            self.tilt_x_q1_urad,
+            self.tilt_z_q2_urad,
+            self.tilt_x_q3_urad,
+            self.rate_offset_deg_h,
+            self.residual_urad,
+        ] {
+            f(Value::F64(x));
+        }
+        f(Value::U32(self.samples));
+        f(Value::Bool(self.complete));
+        f(Value::Bool(self.valid));
+        f(Value::Bool(self.earth_corrected));
+    }
+}
+
+impl Record for PairRow {
+    const COLUMNS: &'static [(&'static str, Kind)] = &[
+        ("pair", Kind::U32),
+        ("revolution", Kind::I64),
+        ("time_s", Kind::F64),
+        ("tilt_z_urad", Kind::F64),
+        ("tilt_x_urad", Kind::F64),
+        ("omega_x_deg_h", Kind::F64),
+        ("omega_z_deg_h", Kind::F64),
+        ("latitude_deg", Kind::F64),
+        ("azimuth_deg", Kind::F64),
+        ("azimuth_alt_deg", Kind::F64),
+        ("valid", Kind::Bool),
+    ];
+    const LABEL_COLUMN: &'static str = "pair_name";
+
+    fn label_index(&self) -> usize {
+        self.pair as usize
+    }
+
+    #[inline]
+    fn visit(&self, mut f: impl FnMut(Value)) {
+        f(Value::U32(self.pair));
+        f(Value::I64(self.revolution));
+        for x in [
+            self.time_s,
+            self.tilt_z_urad,
+            self.tilt_x_urad,
+            self.omega_x_deg_h,
+            self.omega_z_deg_h,
+            self.latitude_deg,
+            self.azimuth_deg,
+            self.azimuth_alt_deg,
+        ] {
+            f(Value::F64(x));
+        }
+        f(Value::Bool(self.valid));
+    }
+}
+
+/// The numpy structured dtype literal, e.g. `[('gyro', '<u4'), ...]`.
+pub(super) fn npy_descr<R: Record>() -> String {
+    let fields: Vec<String> = R::COLUMNS
+        .iter()
+        .map(|(name, kind)| format!("('{name}', '{}')", kind.descr()))
+        .collect();
+    format!("[{}]", fields.join(", "))
+}
+
+/// Bytes per packed record.
+pub(super) fn record_size<R: Record>() -> usize {
+    R::COLUMNS.iter().map(|(_, k)| k.size()).sum()
+}
+
+/// Writes `rows` as a 1-D `.npy` structured array (packed, little-endian).
+pub(super) fn write_npy<R: Record, W: Write + Send>(w: &mut W, rows: &[R]) -> io::Result<()> {
+    w.write_all(&crate::npy::header_bytes(&npy_descr::<R>(), &[rows.len()]))?;
+    write_chunked(w, rows, npy_records)
+}
+
+/// Appends the packed records of `rows` to `out`.
+fn npy_records<R: Record>(rows: &[R], out: &mut Vec<u8>) {
+    out.reserve(rows.len() * record_size::<R>());
+    for row in rows {
+        row.visit(|v| match v {
+            Value::U32(x) => out.extend_from_slice(&x.to_le_bytes()),
+            Value::I64(x) => out.extend_from_slice(&x.to_le_bytes()),
+            Value::F64(x) => out.extend_from_slice(&x.to_le_bytes()),
+            Value::Bool(x) => out.push(x as u8),
+        });
+    }
+}
+
+/// Quotes a CSV field (RFC 4180) only when it needs it.
+pub(super) fn csv_field(text: &str) -> Vec<u8> {
+    if text.contains([',', '"', '\n', '\r']) {
+        format!("\"{}\"", text.replace('"', "\"\"")).into_bytes()
+    } else {
+        text.as_bytes().to_vec()
+    }
+}
+
+/// The CSV header line: the columns, with the label column after the first.
+pub(super) fn csv_header<R: Record>() -> String {
+    let mut names: Vec<&str> = R::COLUMNS.iter().map(|(n, _)| *n).collect();
+    names.insert(1.min(names.len()), R::LABEL_COLUMN);
+    let mut line = names.join(",");
+    line.push('\n');
+    line
+}
+
+/// Writes `rows` as CSV; `labels[i]` is the already-quoted name of index `i`.
+pub(super) fn write_csv<R: Record, W: Write + Send>(
+    w: &mut W,
+    rows: &[R],
+    labels: &[Vec<u8>],
+) -> io::Result<()> {
+    w.write_all(csv_header::<R>().as_bytes())?;
+    write_chunked(w, rows, |chunk, out| csv_lines(chunk, labels, out))
+}
+
+/// Appends one CSV line per row to `out`.
+pub(super) fn csv_lines<R: Record>(rows: &[R], labels: &[Vec<u8>], out: &mut Vec<u8>) {
+    let mut floats = ryu::Buffer::new();
+    let mut ints = itoa::Buffer::new();
+    out.reserve(rows.len() * 24 * R::COLUMNS.len());
+    for row in rows {
+        let mut first = true;
+        row.visit(|v| {
+            if !first {
+                out.push(b',');
+            }
+            match v {
+                Value::U32(x) => out.extend_from_slice(ints.format(x).as_bytes()),
+                Value::I64(x) => out.extend_from_slice(ints.format(x).as_bytes()),
+                Value::F64(x) => out.extend_from_slice(float_text(&mut floats, x)),
+                Value::Bool(x) => out.push(if x { b'1' } else { b'0' }),
+            }
+            if first {
+                out.push(b',');
+                if let Some(label) = labels.get(row.label_index()) {
+                    out.extend_from_slice(label);
+                }
+                first = false;
+            }
+        });
+        out.push(b'\n');
+    }
+}
+
+/// Shortest round-trip text of `x`; `NaN`, `inf`, `-inf` for the rest
+/// (accepted by numpy, pandas and MATLAB's readmatrix).
+fn float_text(buf: &mut ryu::Buffer, x: f64) -> &[u8] {
+    if x.is_finite() {
+        buf.format_finite(x).as_bytes()
+    } else if x.is_nan() {
+        b"NaN"
+    } else if x > 0.0 {
+        b"inf"
+    } else {
+        b"-inf"
+    }
+}
+
+/// Formats `rows` chunk by chunk in parallel with `format` and writes the
+/// chunks in order. Two sets of reusable buffers alternate: one is written
+/// while the next group is formatted.
+fn write_chunked<R: Sync, W: Write + Send>(
+    w: &mut W,
+    rows: &[R],
+    format: impl Fn(&[R], &mut Vec<u8>) + Sync,
+) -> io::Result<()> {
+    let lanes = rayon::current_num_threads().max(1) * 2;
+    let mut ready: Vec<Vec<u8>> = vec![Vec::new(); lanes];
+    let mut spare: Vec<Vec<u8>> = vec![Vec::new(); lanes];
+    let mut ready_len = 0;
+    let format_group = |bufs: &mut [Vec<u8>], group: &[R]| -> usize {
+        let chunks: Vec<&[R]> = group.chunks(CHUNK_ROWS).collect();
+        bufs.par_iter_mut()
+            .zip(chunks.par_iter())
+            .for_each(|(buf, chunk)| {
+                buf.clear();
+                format(chunk, buf);
+            });
+        chunks.len()
+    };
+    for group in rows.chunks(CHUNK_ROWS * lanes) {
+        let (written, formatted) = rayon::join(
+            || ready[..ready_len].iter().try_for_each(|b| w.write_all(b)),
+            || format_group(&mut spare, group),
+        );
+        written?;
+        std::mem::swap(&mut ready, &mut spare);
+        ready_len = formatted;
+    }
+    ready[..ready_len].iter().try_for_each(|b| w.write_all(b))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    pub(crate) fn rev_row(gyro: u32, k: i64) -> RevolutionRow {
+        let t = k as f64 * 2.0;
+        RevolutionRow {
+            gyro,
+            revolution: k,
+            start_s: t,
+            mid_s: t + 2.0,
+            tilt_z_urad: 10.0 + 0.001 * k as f64,
+            tilt_x_urad: -5.5,
+            tilt_z_uncorrected_urad: 12.25,
+            tilt_x_uncorrected_urad: f64::NAN,
+            tilt_z_q0_urad: 1e-300,
+            tilt_x_q1_urad: f64::INFINITY,
+            tilt_z_q2_urad: f64::NEG_INFINITY,
+            tilt_x_q3_urad: -0.0,
+            rate_offset_deg_h: 1.5e20,
+            residual_urad: 0.1,
+            samples: 200,
+            complete: k >= 0,
+            valid: k % 3 != 0,
+            earth_corrected: true,
+        }
+    }
+
+    /// Field names in the order serde writes them (declaration order).
+    fn serde_field_order<T: serde::Serialize>(value: &T) -> Vec<String> {
+        let map = serde_json::to_value(value).unwrap();
+        let text = serde_json::to_string(value).unwrap();
+        let mut names: Vec<(usize, String)> = map
+            .as_object()
+            .unwrap()
+            .keys()
+            .map(|k| (text.find(&format!("\"{k}\":")).unwrap(), k.clone()))
+            .collect();
+        names.sort();
+        names.into_iter().map(|(_, k)| k).collect()
+    }
+
+    fn check_record<R: Record + serde::Serialize>(row: &R) {
+        let names: Vec<&str> = R::COLUMNS.iter().map(|(n, _)| *n).collect();
+        assert_eq!(
+            names,
+            serde_field_order(row),
+            "columns must be the struct's fields, in order"
+        );
+        let mut kinds = Vec::new();
+        row.visit(|v| kinds.push(v.kind()));
+        let declared: Vec<Kind> = R::COLUMNS.iter().map(|(_, k)| *k).collect();
+        assert_eq!(kinds, declared, "visit order must match COLUMNS");
+        let mut bytes = Vec::new();
+        npy_records(std::slice::from_ref(row), &mut bytes);
+        assert_eq!(bytes.len(), record_size::<R>());
+    }
+
+    #[test]
+    fn columns_match_struct_fields_and_kinds() {
+        check_record(&rev_row(1, 4));
+        check_record(&PairRow {
+            pair: 0,
+            revolution: 3,
+            time_s: 1.0,
+            tilt_z_urad: 2.0,
+            tilt_x_urad: 3.0,
+            omega_x_deg_h: 4.0,
+            omega_z_deg_h: 5.0,
+            latitude_deg: 6.0,
+            azimuth_deg: 7.0,
+            azimuth_alt_deg: 8.0,
+            valid: true,
+        });
+        assert_eq!(record_size::<RevolutionRow>(), 4 + 8 + 12 * 8 + 4 + 3);
+        assert!(
+            npy_descr::<RevolutionRow>()
+                .starts_with("[('gyro', '<u4'), ('revolution', '<i8'), ('start_s', '<f8')")
+        );
+    }
+
+    #[test]
+    fn csv_line_formats_every_kind() {
+        let labels = vec![b"a".to_vec(), csv_field("b,\"c\"")];
+        let mut out = Vec::new();
+        csv_lines(&[rev_row(1, 3)], &labels, &mut out);
+        let line = String::from_utf8(out).unwrap();
+        assert_eq!(
+            line,
+            "1,\"b,\"\"c\"\"\",3,6.0,8.0,10.003,-5.5,12.25,NaN,1e-300,inf,-inf,-0.0,1.5e20,0.1,200,1,0,1\n"
+        );
+        assert_eq!(
+            csv_header::<RevolutionRow>()
+                .split(',')
+                .take(3)
+                .collect::<Vec<_>>(),
+            ["gyro", "gyro_name", "revolution"]
+        );
+    }
+
+    #[test]
+    fn parallel_chunks_equal_serial_bytes() {
+        let rows: Vec<RevolutionRow> = (0..(CHUNK_ROWS as i64 * 7 + 123))
+            .map(|k| rev_row((k % 3) as u32, k - 1))
+            .collect();
+        let labels = vec![b"x".to_vec(), b"y".to_vec(), b"z".to_vec()];
+        let mut serial = csv_header::<RevolutionRow>().into_bytes();
+        csv_lines(&rows, &labels, &mut serial);
+        let mut parallel = Vec::new();
+        write_csv(&mut parallel, &rows, &labels).unwrap();
+        assert!(serial == parallel, "parallel CSV differs from serial");
+
+        let mut serial = Vec::new();
+        npy_records(&rows, &mut serial);
+        let mut parallel = Vec::new();
+        write_chunked(&mut parallel, &rows, npy_records).unwrap();
+        assert!(
+            serial == parallel,
+            "parallel npy records differ from serial"
+        );
+
+        let mut empty = Vec::new();
+        write_csv::<RevolutionRow, _>(&mut empty, &[], &labels).unwrap();
+        assert_eq!(empty, csv_header::<RevolutionRow>().as_bytes());
+    }
+}
