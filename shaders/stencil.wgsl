@@ -162,7 +162,7 @@ fn stencil(i: u32) -> Stencil {
     let a = lag_diff(i, params.half_whole, (params.frac_mask & 1u) != 0u, params.half_w);
     let b = lag_diff(i, params.full_whole, (params.frac_mask & 2u) != 0u, params.full_w);
     let s = two_sum(b.x, -2.0 * a.x);
-    let y = (s.x + (s.y + (b.y - 2.0 * a.y))) * 0.2500001;
+    let y = (s.x + (s.y + (b.y - 2.0 * a.y))) * 0.25;
     return Stencil(y, b);
 }
 

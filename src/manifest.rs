@@ -140,19 +140,25 @@ impl Manifest {
         }
         match (self.unit, self.counts_scale) {
             (Unit::Counts, None) => {
-                return Err(bad("`unit = \"counts\"` needs `counts_scale` (radians per count)".into()));
+                return Err(bad(
+                    "`unit = \"counts\"` needs `counts_scale` (radians per count)".into(),
+                ));
             }
             (Unit::Counts, Some(s)) if !(s.is_finite() && s > 0.0) => {
                 return Err(bad(format!("`counts_scale` must be positive, got {s}")));
             }
             (Unit::Counts, Some(_)) => {}
             (_, Some(_)) => {
-                return Err(bad("`counts_scale` is only allowed with `unit = \"counts\"`".into()));
+                return Err(bad(
+                    "`counts_scale` is only allowed with `unit = \"counts\"`".into(),
+                ));
             }
             (_, None) => {}
         }
         if self.wrap && self.quantity != Quantity::Angle {
-            return Err(bad("`wrap = true` only applies to `quantity = \"angle\"`".into()));
+            return Err(bad(
+                "`wrap = true` only applies to `quantity = \"angle\"`".into()
+            ));
         }
         if let Some(site) = &self.site {
             if !(site.latitude_deg.is_finite() && site.latitude_deg.abs() <= 90.0) {
@@ -182,13 +188,19 @@ impl Manifest {
                 )));
             }
             if !g.phase0_deg.is_finite() {
-                return Err(bad(format!("gyro `{}`: `phase0_deg` must be finite", g.name)));
+                return Err(bad(format!(
+                    "gyro `{}`: `phase0_deg` must be finite",
+                    g.name
+                )));
             }
         }
         for p in &self.pair {
             let find = |name: &str, role: &str| {
                 self.gyro.iter().find(|g| g.name == name).ok_or_else(|| {
-                    bad(format!("pair {}/{}: no gyro named `{name}` ({role})", p.forward, p.reverse))
+                    bad(format!(
+                        "pair {}/{}: no gyro named `{name}` ({role})",
+                        p.forward, p.reverse
+                    ))
                 })
             };
             let f = find(&p.forward, "forward")?;

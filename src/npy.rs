@@ -83,7 +83,9 @@ impl NpyHeader {
     pub fn data_len(&self) -> Option<u64> {
         self.shape
             .iter()
-            .try_fold(self.dtype.size() as u64, |acc, &d| acc.checked_mul(d as u64))
+            .try_fold(self.dtype.size() as u64, |acc, &d| {
+                acc.checked_mul(d as u64)
+            })
     }
 }
 
@@ -98,7 +100,9 @@ pub fn parse_header(path: &Path, bytes: &[u8]) -> Result<NpyHeader> {
         reason,
     };
     if bytes.len() < 10 || &bytes[..6] != MAGIC {
-        return Err(bad("the file does not start with numpy's magic \\x93NUMPY".into()));
+        return Err(bad(
+            "the file does not start with numpy's magic \\x93NUMPY".into()
+        ));
     }
     let version = (bytes[6], bytes[7]);
     let (header_len, prefix): (usize, usize) = match version.0 {
@@ -245,7 +249,12 @@ impl Parser<'_> {
     fn string(&mut self) -> std::result::Result<String, String> {
         let quote = match self.s.get(self.i) {
             Some(&q @ (b'\'' | b'"')) => q,
-            _ => return Err(format!("malformed header dict: expected a string at character {}", self.i)),
+            _ => {
+                return Err(format!(
+                    "malformed header dict: expected a string at character {}",
+                    self.i
+                ));
+            }
         };
         self.i += 1;
         let start = self.i;
@@ -306,7 +315,10 @@ impl Parser<'_> {
                 Ok(Literal::Bool(false))
             }
             Some(b'[') => Err("structured dtypes are not recordings".into()),
-            _ => Err(format!("malformed header dict: unexpected value at character {}", self.i)),
+            _ => Err(format!(
+                "malformed header dict: unexpected value at character {}",
+                self.i
+            )),
         }
     }
 }
@@ -396,7 +408,8 @@ impl NpyFile {
         // recordings; the contract (module docs) is that no other process
         // truncates or rewrites the file while it is mapped. The size is
         // re-checked against the header below before any typed access.
-        let map = unsafe { memmap2::MmapOptions::new().map(&file) }.map_err(|e| Error::io(path, e))?;
+        let map =
+            unsafe { memmap2::MmapOptions::new().map(&file) }.map_err(|e| Error::io(path, e))?;
         #[cfg(unix)]
         {
             // Advice only: a failure changes speed, not results.
@@ -450,7 +463,10 @@ impl NpyFile {
         let bytes = self.data_bytes();
         let cast_err = |e: bytemuck::PodCastError| Error::NpyHeader {
             path: self.path.clone(),
-            reason: format!("cannot view the data as {}: {e:?}", self.header.dtype.descr()),
+            reason: format!(
+                "cannot view the data as {}: {e:?}",
+                self.header.dtype.descr()
+            ),
         };
         Ok(match self.header.dtype {
             Dtype::F32 => Samples::F32(bytemuck::try_cast_slice(bytes).map_err(cast_err)?),
@@ -469,12 +485,14 @@ pub fn header_bytes(descr_literal: &str, shape: &[usize]) -> Vec<u8> {
         [one] => format!("({one},)"),
         dims => format!(
             "({})",
-            dims.iter().map(|d| d.to_string()).collect::<Vec<_>>().join(", ")
+            dims.iter()
+                .map(|d| d.to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
         ),
     };
-    let mut dict = format!(
-        "{{'descr': {descr_literal}, 'fortran_order': False, 'shape': {shape_text}, }}"
-    );
+    let mut dict =
+        format!("{{'descr': {descr_literal}, 'fortran_order': False, 'shape': {shape_text}, }}");
     let unpadded = 10 + dict.len() + 1;
     let pad = (64 - unpadded % 64) % 64;
     dict.extend(std::iter::repeat_n(' ', pad));
@@ -493,7 +511,12 @@ pub fn header_bytes(descr_literal: &str, shape: &[usize]) -> Vec<u8> {
 }
 
 /// Writes a simple array (`dtype`, `shape`, little-endian `data`) to `w`.
-pub fn write_array<W: Write>(w: &mut W, dtype: Dtype, shape: &[usize], data: &[u8]) -> std::io::Result<()> {
+pub fn write_array<W: Write>(
+    w: &mut W,
+    dtype: Dtype,
+    shape: &[usize],
+    data: &[u8],
+) -> std::io::Result<()> {
     w.write_all(&header_bytes(&format!("'{}'", dtype.descr()), shape))?;
     w.write_all(data)
 }

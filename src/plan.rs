@@ -166,7 +166,10 @@ impl std::fmt::Display for PlanError {
                 f,
                 "only {samples_per_revolution:.3} samples per revolution; at least 4 are needed (rotate slower or sample faster)"
             ),
-            PlanError::BadRate => write!(f, "the rotation rate and sample rate must be finite and non-zero"),
+            PlanError::BadRate => write!(
+                f,
+                "the rotation rate and sample rate must be finite and non-zero"
+            ),
         }
     }
 }
@@ -239,14 +242,25 @@ impl Plan {
         Ok(plan)
     }
 
-    fn push_revolution(&mut self, index: i64, start: usize, end: usize, complete: bool, phase_zero: f64) {
+    fn push_revolution(
+        &mut self,
+        index: i64,
+        start: usize,
+        end: usize,
+        complete: bool,
+        phase_zero: f64,
+    ) {
         let last = self.last_window_start.unwrap_or(0);
         let n = self.samples_per_revolution;
         let mut picks = [None; 4];
         for (q, pick) in picks.iter_mut().enumerate() {
             // Phase q·π/2 is reached q/4 of a period after phase 0 going
             // forward, (4 − q)/4 going backward.
-            let quarters = if self.rotation_hz > 0.0 { q } else { (4 - q) % 4 };
+            let quarters = if self.rotation_hz > 0.0 {
+                q
+            } else {
+                (4 - q) % 4
+            };
             let x = phase_zero + quarters as f64 * n / 4.0;
             if x < 0.0 {
                 continue;

@@ -141,7 +141,12 @@ pub fn plan_recording(recording: &Recording) -> Result<Vec<Plan>> {
 }
 
 /// Processes a recording with `engine`.
-pub fn process(recording: &Recording, engine: &Engine, selection: &str, progress: &Progress) -> Result<Results> {
+pub fn process(
+    recording: &Recording,
+    engine: &Engine,
+    selection: &str,
+    progress: &Progress,
+) -> Result<Results> {
     let wall = Instant::now();
     let m = &recording.manifest;
     let plans = plan_recording(recording)?;
@@ -168,7 +173,10 @@ pub fn process(recording: &Recording, engine: &Engine, selection: &str, progress
     for (p, entry) in m.pair.iter().enumerate() {
         // Manifest::validate guarantees both names exist.
         let (Some(f), Some(r)) = (index_of(&entry.forward), index_of(&entry.reverse)) else {
-            return Err(Error::recording(&recording.manifest_path, format!("pair {p}: unknown gyro")));
+            return Err(Error::recording(
+                &recording.manifest_path,
+                format!("pair {p}: unknown gyro"),
+            ));
         };
         let prs = solve::pair_rows(
             p as u32,
@@ -250,8 +258,10 @@ pub fn process(recording: &Recording, engine: &Engine, selection: &str, progress
 
 /// FNV-1a 64 over the manifest text and the data file's size and mtime.
 fn input_identity(recording: &Recording) -> Result<String> {
-    let text = std::fs::read(&recording.manifest_path).map_err(|e| Error::io(&recording.manifest_path, e))?;
-    let meta = std::fs::metadata(recording.data_path()).map_err(|e| Error::io(recording.data_path(), e))?;
+    let text = std::fs::read(&recording.manifest_path)
+        .map_err(|e| Error::io(&recording.manifest_path, e))?;
+    let meta = std::fs::metadata(recording.data_path())
+        .map_err(|e| Error::io(recording.data_path(), e))?;
     let mtime = meta
         .modified()
         .ok()

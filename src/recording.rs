@@ -139,7 +139,12 @@ pub struct Channel<'a> {
 
 impl<'a> Channel<'a> {
     /// A contiguous channel over `samples` (tests, benches, the simulator).
-    pub fn contiguous(samples: Samples<'a>, quantity: Quantity, scale_to_rad: f64, wrap: bool) -> Self {
+    pub fn contiguous(
+        samples: Samples<'a>,
+        quantity: Quantity,
+        scale_to_rad: f64,
+        wrap: bool,
+    ) -> Self {
         Channel {
             index: 0,
             len: samples.len(),

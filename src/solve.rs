@@ -117,7 +117,12 @@ pub fn fit(stats: &RevStats, gain: f64) -> Fit {
 }
 
 /// Solves every revolution of one gyro. `site` enables the Earth correction.
-pub fn gyro_rows(gyro: u32, plan: &Plan, stats: &[RevStats], site: Option<&Site>) -> Vec<RevolutionRow> {
+pub fn gyro_rows(
+    gyro: u32,
+    plan: &Plan,
+    stats: &[RevStats],
+    site: Option<&Site>,
+) -> Vec<RevolutionRow> {
     let gain = plan.fundamental_gain();
     let omega_r = plan.omega_r();
     let (wx, wz) = site.map(earth::earth_rate_xz).unwrap_or((0.0, 0.0));
@@ -133,7 +138,9 @@ pub fn gyro_rows(gyro: u32, plan: &Plan, stats: &[RevStats], site: Option<&Site>
             let f = fit(st, gain);
             let valid = st.is_valid() && f.conditioned;
             let nan_unless = |x: f64| if valid { x } else { f64::NAN };
-            let pick = |q: usize, sign: f64, corr: f64| nan_unless((sign * st.picks[q] / gain + corr) * URAD);
+            let pick = |q: usize, sign: f64, corr: f64| {
+                nan_unless((sign * st.picks[q] / gain + corr) * URAD)
+            };
             RevolutionRow {
                 gyro,
                 revolution: rev.index,
@@ -184,8 +191,14 @@ pub fn pair_rows(
             let k = f.revolution + shift;
             let b = rrows.iter().find(|r| r.revolution == k && r.complete)?;
             let valid = f.valid && b.valid;
-            let (cf, sf) = (f.tilt_z_uncorrected_urad / URAD, f.tilt_x_uncorrected_urad / URAD);
-            let (cb, sb) = (b.tilt_z_uncorrected_urad / URAD, b.tilt_x_uncorrected_urad / URAD);
+            let (cf, sf) = (
+                f.tilt_z_uncorrected_urad / URAD,
+                f.tilt_x_uncorrected_urad / URAD,
+            );
+            let (cb, sb) = (
+                b.tilt_z_uncorrected_urad / URAD,
+                b.tilt_x_uncorrected_urad / URAD,
+            );
             let wx = w * (cb - cf) / 2.0;
             let wz = w * (sf - sb) / 2.0;
             let lat = earth::latitude_deg(wz);

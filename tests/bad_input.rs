@@ -37,7 +37,13 @@ fn write_good(dir: &Path, samples: usize) {
         }
     }
     let mut f = std::fs::File::create(dir.join("data.npy")).unwrap();
-    write_array(&mut f, Dtype::F32, &[2, samples], bytemuck::cast_slice(&data)).unwrap();
+    write_array(
+        &mut f,
+        Dtype::F32,
+        &[2, samples],
+        bytemuck::cast_slice(&data),
+    )
+    .unwrap();
     std::fs::write(dir.join("manifest.toml"), GOOD_MANIFEST).unwrap();
 }
 
@@ -50,7 +56,11 @@ fn run_process(dir: &Path) -> (i32, String, PathBuf) {
         .arg(&out)
         .output()
         .unwrap();
-    (o.status.code().unwrap_or(-1), String::from_utf8_lossy(&o.stderr).into_owned(), out)
+    (
+        o.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+        out,
+    )
 }
 
 fn replace_in_manifest(dir: &Path, from: &str, to: &str) {
@@ -63,7 +73,10 @@ fn replace_in_manifest(dir: &Path, from: &str, to: &str) {
 fn rewrite_header(dir: &Path, from: &str, to: &str) {
     let p = dir.join("data.npy");
     let mut bytes = std::fs::read(&p).unwrap();
-    let pos = bytes.windows(from.len()).position(|w| w == from.as_bytes()).expect("header field");
+    let pos = bytes
+        .windows(from.len())
+        .position(|w| w == from.as_bytes())
+        .expect("header field");
     assert_eq!(from.len(), to.len(), "keep the header length");
     bytes[pos..pos + to.len()].copy_from_slice(to.as_bytes());
     std::fs::write(p, bytes).unwrap();
@@ -79,7 +92,12 @@ fn every_bad_input_is_refused_clearly() {
             |d| {
                 let p = d.join("data.npy");
                 let len = std::fs::metadata(&p).unwrap().len();
-                std::fs::OpenOptions::new().write(true).open(&p).unwrap().set_len(len - 100).unwrap();
+                std::fs::OpenOptions::new()
+                    .write(true)
+                    .open(&p)
+                    .unwrap()
+                    .set_len(len - 100)
+                    .unwrap();
             },
             "data.npy",
             &["header says", "bytes"],
@@ -90,7 +108,12 @@ fn every_bad_input_is_refused_clearly() {
             "data.npy",
             &["header says 72000 bytes"],
         ),
-        ("unsupported dtype", |d| rewrite_header(d, "'<f4'", "'>f4'"), "data.npy", &["dtype `>f4` is not supported"]),
+        (
+            "unsupported dtype",
+            |d| rewrite_header(d, "'<f4'", "'>f4'"),
+            "data.npy",
+            &["dtype `>f4` is not supported"],
+        ),
         (
             "1-D array",
             |d| {
@@ -141,7 +164,11 @@ fn every_bad_input_is_refused_clearly() {
             |d| {
                 let p = d.join("manifest.toml");
                 let t = std::fs::read_to_string(&p).unwrap();
-                std::fs::write(p, format!("{t}\n[[gyro]]\nname = \"third\"\nrotation_hz = 1.0\n")).unwrap();
+                std::fs::write(
+                    p,
+                    format!("{t}\n[[gyro]]\nname = \"third\"\nrotation_hz = 1.0\n"),
+                )
+                .unwrap();
             },
             "manifest.toml",
             &["lists 3 gyros", "has 2 channels"],
@@ -187,7 +214,10 @@ fn every_bad_input_is_refused_clearly() {
         let (code, stderr, out) = run_process(dir.path());
         assert_eq!(code, 1, "{name}: exit code {code}, stderr: {stderr}");
         assert!(!stderr.contains("panicked"), "{name}: panicked: {stderr}");
-        assert!(stderr.contains(file), "{name}: message does not name {file}: {stderr}");
+        assert!(
+            stderr.contains(file),
+            "{name}: message does not name {file}: {stderr}"
+        );
         for n in needles {
             assert!(stderr.contains(n), "{name}: message lacks `{n}`: {stderr}");
         }
@@ -208,10 +238,19 @@ fn the_good_recording_processes_and_usage_errors_exit_2() {
     write_good(dir.path(), 1000);
     let (code, stderr, out) = run_process(dir.path());
     assert_eq!(code, 0, "{stderr}");
-    for f in ["revolutions.csv", "revolutions.npy", "pairs.csv", "summary.json", "tilt.svg"] {
+    for f in [
+        "revolutions.csv",
+        "revolutions.npy",
+        "pairs.csv",
+        "summary.json",
+        "tilt.svg",
+    ] {
         assert!(out.join(f).is_file(), "missing {f}");
     }
-    let o = Command::new(env!("CARGO_BIN_EXE_spinoff")).args(["process", "--bogus"]).output().unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_spinoff"))
+        .args(["process", "--bogus"])
+        .output()
+        .unwrap();
     assert_eq!(o.status.code(), Some(2));
     let o = Command::new(env!("CARGO_BIN_EXE_spinoff"))
         .args(["process", "m.toml", "-o", "x", "--backend", "quantum"])

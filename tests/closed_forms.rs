@@ -73,10 +73,15 @@ fn constants_ramps_and_half_period_signals_give_zero() {
         let signals: [(&str, Box<dyn Fn(f64) -> f64>); 4] = [
             ("constant", Box::new(|_| 0.7)),
             ("ramp", Box::new(|t| 0.3 - 0.05 * t)),
-            ("second harmonic", Box::new(move |t| 2e-4 * (w2 * t + 0.4).sin())),
+            (
+                "second harmonic",
+                Box::new(move |t| 2e-4 * (w2 * t + 0.4).sin()),
+            ),
             (
                 "even harmonics + ramp",
-                Box::new(move |t| 1e-4 * (w2 * t).cos() + 3e-5 * (2.0 * w2 * t + 1.0).sin() + 0.01 * t),
+                Box::new(move |t| {
+                    1e-4 * (w2 * t).cos() + 3e-5 * (2.0 * w2 * t + 1.0).sin() + 0.01 * t
+                }),
             ),
         ];
         for (name, s) in &signals {
@@ -94,7 +99,10 @@ fn constants_ramps_and_half_period_signals_give_zero() {
             };
             let tol = 16.0 * max_theta * f64::EPSILON + harmonic_bound;
             for (i, y) in y_all(&theta, &p).into_iter().enumerate() {
-                assert!(y.abs() <= tol, "rate {f}, {name}: y[{i}] = {y:e} (tol {tol:e})");
+                assert!(
+                    y.abs() <= tol,
+                    "rate {f}, {name}: y[{i}] = {y:e} (tol {tol:e})"
+                );
             }
         }
     }

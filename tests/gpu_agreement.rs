@@ -12,9 +12,6 @@
 //! Without an adapter these tests print `skipped: no GPU adapter` and pass,
 //! unless `SPINOFF_REQUIRE_GPU=1` (CI), where they fail.
 
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
-
 use spinoff::backend::{Backend, ReferenceBackend};
 use spinoff::gpu::{GpuBackend, GpuOptions};
 use spinoff::manifest::{GyroEntry, Quantity};
@@ -114,8 +111,18 @@ impl Case {
         }
     }
 
+    /// Uniform noise in [−½, ½) for gyro g at sample i (a seeded hash, so
+    /// that θ is a pure function and big cases need no noise array).
+    fn unit_noise(g: usize, i: usize) -> f64 {
+        let mut z = SEED ^ ((g as u64) << 48) ^ (i as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15);
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^= z >> 31;
+        (z >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+    }
+
     /// θ (rad) of gyro g at sample i, before storage.
-    fn theta(&self, g: usize, noise: &[f64], i: usize) -> f64 {
+    fn theta(&self, g: usize, i: usize) -> f64 {
         let (hz, phase0) = self.rotations[g];
         let t = i as f64 / self.fs;
         let phi = std::f64::consts::TAU * hz * t + phase0.to_radians();
@@ -124,63 +131,55 @@ impl Case {
         0.3 + self.rate_offset * t
             + (tz * phi.cos() + tx * phi.sin())
             + 0.2 * self.tilt * (2.0 * phi).cos()
-            + noise[i]
+            + self.noise * Self::unit_noise(g, i)
+    }
+
+    /// The stored value of gyro g at sample i.
+    fn stored(&self, g: usize, i: usize) -> f64 {
+        if self.nans.contains(&i) {
+            return f64::NAN;
+        }
+        match self.quantity {
+            Quantity::Angle => {
+                let x = self.theta(g, i) / self.scale;
+                if self.wrap {
+                    let p = std::f64::consts::TAU / self.scale;
+                    x - p * (x / p + 0.5).floor()
+                } else {
+                    x
+                }
+            }
+            // The rate whose trapezoid integral is close to θ.
+            Quantity::Rate => {
+                let j = i.min(self.len - 2);
+                (self.theta(g, j + 1) - self.theta(g, j)) * self.fs / self.scale
+            }
+            Quantity::DeltaAngle if i == 0 => 0.0,
+            Quantity::DeltaAngle => (self.theta(g, i) - self.theta(g, i - 1)) / self.scale,
+        }
     }
 
     fn build(&self) -> (Store, Vec<Plan>) {
-        let mut rng = ChaCha8Rng::seed_from_u64(SEED ^ self.len as u64);
         let gyros = self.rotations.len();
-        let mut values = vec![0.0f64; gyros * self.len];
-        for g in 0..gyros {
-            let noise: Vec<f64> = (0..self.len).map(|_| self.noise * (rng.r#gen::<f64>() - 0.5)).collect();
-            let theta: Vec<f64> = (0..self.len).map(|i| self.theta(g, &noise, i)).collect();
-            for i in 0..self.len {
-                let v = match self.quantity {
-                    Quantity::Angle => {
-                        let x = theta[i] / self.scale;
-                        if self.wrap {
-                            let p = std::f64::consts::TAU / self.scale;
-                            x - p * (x / p + 0.5).floor()
-                        } else {
-                            x
-                        }
-                    }
-                    // The rate whose trapezoid integral is close to θ.
-                    Quantity::Rate => {
-                        let j = i.min(self.len - 2);
-                        (theta[j + 1] - theta[j]) * self.fs / self.scale
-                    }
-                    Quantity::DeltaAngle => {
-                        if i == 0 {
-                            0.0
-                        } else {
-                            (theta[i] - theta[i - 1]) / self.scale
-                        }
-                    }
-                };
-                let at = if self.sample_major { i * gyros + g } else { g * self.len + i };
-                values[at] = v;
-            }
-        }
-        for &i in &self.nans {
+        let at = |g: usize, i: usize| if self.sample_major { i * gyros + g } else { g * self.len + i };
+        fn fill<T: Default + Clone>(case: &Case, at: impl Fn(usize, usize) -> usize, f: impl Fn(f64) -> T) -> Vec<T> {
+            let gyros = case.rotations.len();
+            let mut v = vec![T::default(); gyros * case.len];
             for g in 0..gyros {
-                let at = if self.sample_major { i * gyros + g } else { g * self.len + i };
-                values[at] = f64::NAN;
+                for i in 0..case.len {
+                    v[at(g, i)] = f(case.stored(g, i));
+                }
             }
+            v
         }
         let store = match self.dtype {
-            Dtype::F32 => Store::F32(values.iter().map(|&v| v as f32).collect()),
-            Dtype::F64 => Store::F64(values),
-            Dtype::I32 => Store::I32(values.iter().map(|&v| v.round() as i32).collect()),
-            Dtype::I16 => Store::I16(
-                values
-                    .iter()
-                    .map(|&v| {
-                        assert!(v.abs() < 32767.0, "value {v} does not fit i16");
-                        v.round() as i16
-                    })
-                    .collect(),
-            ),
+            Dtype::F32 => Store::F32(fill(self, at, |v| v as f32)),
+            Dtype::F64 => Store::F64(fill(self, at, |v| v)),
+            Dtype::I32 => Store::I32(fill(self, at, |v| v.round() as i32)),
+            Dtype::I16 => Store::I16(fill(self, at, |v| {
+                assert!(v.abs() < 32767.0, "value {v} does not fit i16");
+                v.round() as i16
+            })),
         };
         let plans = self
             .rotations
@@ -278,6 +277,7 @@ fn check(case: &Case, gpu: &GpuBackend) -> f64 {
 
 #[test]
 fn f32_wrapped_angle_whole_and_fractional_lags() {
+    let Some(mut gpu) = gpu(small_chunks(1000)) else { return };
     let mut worst = 0.0f64;
     // (fs, rotation): n = 50 (h whole), 58.8 and 33.3 (fractional), 333.3 reverse, 4.5 (tiny).
     for &(fs, hz) in &[(100.0, 2.0), (100.0, 1.7), (100.0, 3.0), (100.0, -0.3), (90.0, 20.0)] {
@@ -289,7 +289,7 @@ fn f32_wrapped_angle_whole_and_fractional_lags() {
                 let reach = plans[0].full.reach();
                 // Chunk boundaries that fall at every offset within a revolution.
                 for chunk in [reach + 1, reach + 7, reach + (n * 0.37) as usize + 1, 3 * reach + 5] {
-                    let Some(gpu) = gpu(small_chunks(chunk)) else { return };
+                    gpu.set_options(small_chunks(chunk));
                     worst = worst.max(check(&case, &gpu));
                 }
             }

@@ -13,7 +13,14 @@ fn gyro(rotation_hz: f64, phase0_deg: f64) -> GyroEntry {
 
 #[test]
 fn revolutions_tile_the_window_starts() {
-    for &(f, phase0) in &[(2.0, 0.0), (2.0, 90.0), (-2.0, 90.0), (4.0, 10.0), (0.3, 200.0), (-0.7, -33.0)] {
+    for &(f, phase0) in &[
+        (2.0, 0.0),
+        (2.0, 90.0),
+        (-2.0, 90.0),
+        (4.0, 10.0),
+        (0.3, 200.0),
+        (-0.7, -33.0),
+    ] {
         let fs = 100.0;
         let len = 2345;
         let p = Plan::new(&gyro(f, phase0), fs, len, Quantity::Angle).unwrap();
@@ -35,7 +42,10 @@ fn revolutions_tile_the_window_starts() {
             // The phase at the first start of revolution k ≥ 0 lies in [0, 2π) (signed).
             if r.index >= 0 {
                 let phi = p.phase_rad(r, r.start);
-                assert!(phi.abs() < std::f64::consts::TAU / n * 1.000001 + 1e-12, "phase {phi}");
+                assert!(
+                    phi.abs() < std::f64::consts::TAU / n * 1.000001 + 1e-12,
+                    "phase {phi}"
+                );
             }
         }
         // Leading partial exactly when the first phase-0 instant is after sample 0.
@@ -43,9 +53,17 @@ fn revolutions_tile_the_window_starts() {
         // Phase zero: φ0 + ωr·p0/fs ≡ 0 (mod 2π).
         let phase = phase0.to_radians() + p.omega_r() * p.first_phase_zero / fs;
         let r = phase.rem_euclid(std::f64::consts::TAU);
-        assert!(r < 1e-9 || std::f64::consts::TAU - r < 1e-9, "phase at p0: {phase}");
+        assert!(
+            r < 1e-9 || std::f64::consts::TAU - r < 1e-9,
+            "phase at p0: {phase}"
+        );
         // Every revolution before the last is complete, the last may be a partial one.
-        let complete: Vec<bool> = p.revolutions.iter().filter(|r| r.index >= 0).map(|r| r.complete).collect();
+        let complete: Vec<bool> = p
+            .revolutions
+            .iter()
+            .filter(|r| r.index >= 0)
+            .map(|r| r.complete)
+            .collect();
         assert!(complete.windows(2).all(|w| w[0] || !w[1]));
     }
 }
@@ -63,14 +81,23 @@ fn picks_fall_at_quarter_phases_for_both_directions() {
             // The revolution's own phase at the pick is q·π/2 (mod 2π).
             let target = q as f64 * std::f64::consts::FRAC_PI_2;
             let d = (phi - target).rem_euclid(std::f64::consts::TAU);
-            assert!(d < 1e-9 || std::f64::consts::TAU - d < 1e-9, "rate {f} pick {q}: phase {phi}");
+            assert!(
+                d < 1e-9 || std::f64::consts::TAU - d < 1e-9,
+                "rate {f} pick {q}: phase {phi}"
+            );
         }
     }
 }
 
 #[test]
 fn lags_and_refusals() {
-    assert_eq!(Lag::new(100.0 / 0.1), Lag { whole: 1000, frac: 0.0 });
+    assert_eq!(
+        Lag::new(100.0 / 0.1),
+        Lag {
+            whole: 1000,
+            frac: 0.0
+        }
+    );
     let l = Lag::new(12.5);
     assert_eq!((l.whole, l.frac), (12, 0.5));
     assert_eq!(l.reach(), 14);
@@ -80,7 +107,10 @@ fn lags_and_refusals() {
         Plan::new(&gyro(30.0, 0.0), 100.0, 1000, Quantity::Angle),
         Err(PlanError::TooFast { .. })
     ));
-    assert_eq!(Plan::new(&gyro(0.0, 0.0), 100.0, 1000, Quantity::Angle), Err(PlanError::BadRate));
+    assert_eq!(
+        Plan::new(&gyro(0.0, 0.0), 100.0, 1000, Quantity::Angle),
+        Err(PlanError::BadRate)
+    );
     // Shorter than one stencil: no revolutions at all.
     let p = Plan::new(&gyro(1.0, 0.0), 100.0, 50, Quantity::Angle).unwrap();
     assert!(p.revolutions.is_empty());

@@ -36,7 +36,8 @@ fn single_gyro_and_pair_recover_static_tilt_everywhere() {
                 for r in res.rows.iter().filter(|r| r.complete) {
                     assert!(r.valid, "{ctx}: revolution {} invalid", r.revolution);
                     assert!(
-                        (r.tilt_z_urad - TRUE_Z).abs() <= TILT_TOL_URAD && (r.tilt_x_urad - TRUE_X).abs() <= TILT_TOL_URAD,
+                        (r.tilt_z_urad - TRUE_Z).abs() <= TILT_TOL_URAD
+                            && (r.tilt_x_urad - TRUE_X).abs() <= TILT_TOL_URAD,
                         "{ctx}: gyro {} rev {}: z {} x {}",
                         r.gyro,
                         r.revolution,
@@ -54,33 +55,59 @@ fn single_gyro_and_pair_recover_static_tilt_everywhere() {
                 for p in &res.pairs {
                     assert!(p.valid);
                     assert!(
-                        (p.tilt_z_urad - TRUE_Z).abs() <= TILT_TOL_URAD && (p.tilt_x_urad - TRUE_X).abs() <= TILT_TOL_URAD,
+                        (p.tilt_z_urad - TRUE_Z).abs() <= TILT_TOL_URAD
+                            && (p.tilt_x_urad - TRUE_X).abs() <= TILT_TOL_URAD,
                         "{ctx}: pair rev {}: z {} x {}",
                         p.revolution,
                         p.tilt_z_urad,
                         p.tilt_x_urad
                     );
                     // ωx, ωz to 10⁻⁴ of the Earth rate; latitude to 0.01°.
-                    let (wx, wz) = (p.omega_x_deg_h / RAD_S_TO_DEG_H, p.omega_z_deg_h / RAD_S_TO_DEG_H);
-                    assert!((wx - wx_true).abs() <= 1e-4 * OMEGA_EARTH_RAD_S, "{ctx}: ωx {wx:e} vs {wx_true:e}");
-                    assert!((wz - wz_true).abs() <= 1e-4 * OMEGA_EARTH_RAD_S, "{ctx}: ωz {wz:e} vs {wz_true:e}");
-                    assert!((p.latitude_deg - lat).abs() <= 0.01, "{ctx}: latitude {}", p.latitude_deg);
+                    let (wx, wz) = (
+                        p.omega_x_deg_h / RAD_S_TO_DEG_H,
+                        p.omega_z_deg_h / RAD_S_TO_DEG_H,
+                    );
+                    assert!(
+                        (wx - wx_true).abs() <= 1e-4 * OMEGA_EARTH_RAD_S,
+                        "{ctx}: ωx {wx:e} vs {wx_true:e}"
+                    );
+                    assert!(
+                        (wz - wz_true).abs() <= 1e-4 * OMEGA_EARTH_RAD_S,
+                        "{ctx}: ωz {wz:e} vs {wz_true:e}"
+                    );
+                    assert!(
+                        (p.latitude_deg - lat).abs() <= 0.01,
+                        "{ctx}: latitude {}",
+                        p.latitude_deg
+                    );
                     // The candidates α and 180° − α share sin α = −ωx/(ωe cos λ):
                     // held to the ωx tolerance, 10⁻⁴/cos λ, ×2 for the latitude's
                     // own error. (α itself is ill-conditioned near ±90°: dα = d(sin α)/cos α.)
                     let sin_true = az.to_radians().sin();
                     let tol = 2e-4 / lat.to_radians().cos();
                     for cand in [p.azimuth_deg, p.azimuth_alt_deg] {
-                        assert!((cand.to_radians().sin() - sin_true).abs() <= tol, "{ctx}: azimuth {cand}");
+                        assert!(
+                            (cand.to_radians().sin() - sin_true).abs() <= tol,
+                            "{ctx}: azimuth {cand}"
+                        );
                     }
                     let sum = (p.azimuth_deg + p.azimuth_alt_deg).rem_euclid(360.0);
-                    assert!((sum - 180.0).abs() < 1e-9, "{ctx}: candidates must be α and 180° − α");
+                    assert!(
+                        (sum - 180.0).abs() < 1e-9,
+                        "{ctx}: candidates must be α and 180° − α"
+                    );
                 }
                 // Without the site the single gyro is off by exactly the Earth term.
                 for r in res.rows.iter().filter(|r| r.complete && r.gyro == 0) {
                     let wr = std::f64::consts::TAU * rate;
-                    assert!((r.tilt_x_uncorrected_urad - (TRUE_X + wz_true / wr * 1e6)).abs() <= TILT_TOL_URAD);
-                    assert!((r.tilt_z_uncorrected_urad - (TRUE_Z - wx_true / wr * 1e6)).abs() <= TILT_TOL_URAD);
+                    assert!(
+                        (r.tilt_x_uncorrected_urad - (TRUE_X + wz_true / wr * 1e6)).abs()
+                            <= TILT_TOL_URAD
+                    );
+                    assert!(
+                        (r.tilt_z_uncorrected_urad - (TRUE_Z - wx_true / wr * 1e6)).abs()
+                            <= TILT_TOL_URAD
+                    );
                 }
             }
         }
@@ -97,9 +124,22 @@ fn misalignment_and_rate_offsets_do_not_change_tilt() {
     // rates ≥ 0.5 rotations/s; the pair, where the cos ψ factor cancels, at all.
     for &rate in &RATES {
         let (_, base) = run(&pair_config("ideal", rate, duration(rate), 36.0, 30.0, ""));
-        for &(psi, bias) in &[(1.0, 0.0), (0.0, 100.0), (0.0, -100.0), (1.0, 37.0), (0.3, -100.0)] {
+        for &(psi, bias) in &[
+            (1.0, 0.0),
+            (0.0, 100.0),
+            (0.0, -100.0),
+            (1.0, 37.0),
+            (0.3, -100.0),
+        ] {
             let extra = format!("misalignment_deg = {psi}\nrate_offset_deg_h = {bias}");
-            let (sim, res) = run(&pair_config("ideal", rate, duration(rate), 36.0, 30.0, &extra));
+            let (sim, res) = run(&pair_config(
+                "ideal",
+                rate,
+                duration(rate),
+                36.0,
+                30.0,
+                &extra,
+            ));
             let ctx = format!("rate {rate}, ψ {psi}°, bias {bias}°/h");
             for (a, b) in res.rows.iter().zip(&base.rows).filter(|(a, _)| a.complete) {
                 if rate >= 0.5 {
@@ -124,7 +164,8 @@ fn misalignment_and_rate_offsets_do_not_change_tilt() {
             }
             for (a, b) in res.pairs.iter().zip(&base.pairs) {
                 assert!(
-                    (a.tilt_z_urad - b.tilt_z_urad).abs() <= TILT_TOL_URAD && (a.tilt_x_urad - b.tilt_x_urad).abs() <= TILT_TOL_URAD,
+                    (a.tilt_z_urad - b.tilt_z_urad).abs() <= TILT_TOL_URAD
+                        && (a.tilt_x_urad - b.tilt_x_urad).abs() <= TILT_TOL_URAD,
                     "{ctx}: pair rev {}: Δz {:e} Δx {:e}",
                     a.revolution,
                     a.tilt_z_urad - b.tilt_z_urad,

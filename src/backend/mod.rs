@@ -68,6 +68,8 @@ pub enum Engine {
     Reference(ReferenceBackend),
     /// rayon + SIMD on the CPU.
     Cpu(CpuBackend),
+    /// WGSL compute through wgpu.
+    Gpu(crate::gpu::GpuBackend),
 }
 
 impl Engine {
@@ -80,8 +82,20 @@ impl Engine {
                 "reference backend (f64 scalar oracle), as asked".into(),
             )),
             BackendKind::Auto => {
+                // Prefer a real GPU; a CPU emulation (lavapipe) is slower than the cpu backend.
+                let found = match crate::gpu::probe() {
+                    Ok(adapter) if !adapter.is_cpu => match crate::gpu::GpuBackend::new() {
+                        Ok(gpu) => {
+                            let why = format!("auto: found the GPU adapter {adapter}, using the gpu backend");
+                            return Ok((Engine::Gpu(gpu), why));
+                        }
+                        Err(e) => format!("the GPU adapter {adapter} failed to open ({e})"),
+                    },
+                    Ok(adapter) => format!("the only GPU adapter is {adapter}, a CPU emulation"),
+                    Err(e) => e.to_string(),
+                };
                 let cpu = CpuBackend::new();
-                let why = format!("auto: no GPU backend available, using the cpu backend ({})", cpu.path().detail());
+                let why = format!("auto: {found}; using the cpu backend ({})", cpu.path().detail());
                 Ok((Engine::Cpu(cpu), why))
             }
             BackendKind::Cpu => {
@@ -89,10 +103,14 @@ impl Engine {
                 let why = format!("cpu backend ({}), as asked", cpu.path().detail());
                 Ok((Engine::Cpu(cpu), why))
             }
-            BackendKind::Gpu => Err(Error::BackendUnavailable {
-                backend: "gpu".into(),
-                reason: "the GPU backend is not implemented yet; use --backend reference".into(),
-            }),
+            BackendKind::Gpu => {
+                let gpu = crate::gpu::GpuBackend::new().map_err(|e| Error::BackendUnavailable {
+                    backend: "gpu".into(),
+                    reason: format!("{e}; use --backend cpu"),
+                })?;
+                let why = format!("gpu backend on the adapter {}, as asked", gpu.adapter());
+                Ok((Engine::Gpu(gpu), why))
+            }
         }
     }
 
@@ -101,6 +119,7 @@ impl Engine {
         match self {
             Engine::Reference(b) => b,
             Engine::Cpu(b) => b,
+            Engine::Gpu(b) => b,
         }
     }
 }

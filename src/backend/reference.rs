@@ -60,7 +60,11 @@ pub fn angle_rad(channel: &Channel<'_>, sample_rate_hz: f64) -> (Vec<f64>, Vec<b
         Quantity::Angle => match channel.wrap_period_raw() {
             None => {
                 for i in 0..n {
-                    theta[i] = if invalid[i] { 0.0 } else { channel.raw(i) * scale };
+                    theta[i] = if invalid[i] {
+                        0.0
+                    } else {
+                        channel.raw(i) * scale
+                    };
                 }
             }
             Some(period) => {
@@ -94,7 +98,11 @@ pub fn angle_rad(channel: &Channel<'_>, sample_rate_hz: f64) -> (Vec<f64>, Vec<b
         }
         Quantity::DeltaAngle => {
             for i in 1..n {
-                let step = if invalid[i] { 0.0 } else { channel.raw(i) * scale };
+                let step = if invalid[i] {
+                    0.0
+                } else {
+                    channel.raw(i) * scale
+                };
                 theta[i] = theta[i - 1] + step;
             }
         }
@@ -117,7 +125,9 @@ fn at_lag(theta: &[f64], i: usize, lag: &Lag) -> f64 {
     let w = lag.cubic_weights();
     // Interpolate differences from θ[j] so large unwrapped angles lose nothing.
     let base = theta[j];
-    base + w[0] * (theta[j - 1] - base) + w[2] * (theta[j + 1] - base) + w[3] * (theta[j + 2] - base)
+    base + w[0] * (theta[j - 1] - base)
+        + w[2] * (theta[j + 1] - base)
+        + w[3] * (theta[j + 2] - base)
 }
 
 /// `y = D/4` and `θ(t+2h) − θ(t)` at window start `i` of the rebuilt angle
@@ -132,7 +142,10 @@ pub fn second_difference(theta: &[f64], i: usize, plan: &Plan) -> (f64, f64) {
 
 fn revolution(theta: &[f64], invalid: &[bool], plan: &Plan, rev: &Revolution) -> RevStats {
     let mut s = RevStats {
-        invalid: invalid[rev.footprint.0..=rev.footprint.1].iter().filter(|&&b| b).count() as u64,
+        invalid: invalid[rev.footprint.0..=rev.footprint.1]
+            .iter()
+            .filter(|&&b| b)
+            .count() as u64,
         ..RevStats::default()
     };
     for i in rev.start..rev.end {

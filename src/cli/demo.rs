@@ -28,11 +28,20 @@ pub fn run(out: &Path, backend: BackendKind, quiet: bool) -> Result<()> {
         println!();
         println!(
             "backend {} ({}): {:.1} MB in {:.3} s",
-            s.backend, s.backend_detail, s.bytes_processed as f64 / 1e6, s.kernel_s
+            s.backend,
+            s.backend_detail,
+            s.bytes_processed as f64 / 1e6,
+            s.kernel_s
         );
         println!("recording  {}", manifest.display());
         println!("results    {}", results_dir.display());
-        for f in ["revolutions.csv", "revolutions.npy", "pairs.csv", "summary.json", "tilt.svg"] {
+        for f in [
+            "revolutions.csv",
+            "revolutions.npy",
+            "pairs.csv",
+            "summary.json",
+            "tilt.svg",
+        ] {
             println!("  {}", results_dir.join(f).display());
         }
         println!(
@@ -88,18 +97,30 @@ fn solve3(mut a: [[f64; 3]; 3], mut b: [f64; 3]) -> Option<[f64; 3]> {
 }
 
 fn print_comparison(results: &Results, truth: &spinoff::sim::Truth) {
-    println!("spinoff demo: the patent's experiment (JP2016-161361A example 1), simulated and recovered");
-    println!("TA4265-like FOG, 100 Hz, ±180° wrap; λ = 36°, α = 0; tilt = static + wobble; values in µrad");
+    println!(
+        "spinoff demo: the patent's experiment (JP2016-161361A example 1), simulated and recovered"
+    );
+    println!(
+        "TA4265-like FOG, 100 Hz, ±180° wrap; λ = 36°, α = 0; tilt = static + wobble; values in µrad"
+    );
     println!("mean of each series from a fit `mean + wobble` at the known wobble frequency");
     println!();
     println!(
         "{:>6} | {:>15} | {:>15} | {:>15} | {:>15} | {:>15} | {:>13}",
-        "rot/s", "true z, x", "1 gyro+Earth", "1 gyro, no Earth", "pair", "pair err", "wobble tr/pr"
+        "rot/s",
+        "true z, x",
+        "1 gyro+Earth",
+        "1 gyro, no Earth",
+        "pair",
+        "pair err",
+        "wobble tr/pr"
     );
     println!("{}", "-".repeat(6 + 6 * 18 + 1));
     let m = &results.summary.manifest;
     for (p, entry) in m.pair.iter().enumerate() {
-        let Some(f) = m.gyro.iter().position(|g| g.name == entry.forward) else { continue };
+        let Some(f) = m.gyro.iter().position(|g| g.name == entry.forward) else {
+            continue;
+        };
         let gt = &truth.gyros[f];
         let omega_w = std::f64::consts::TAU * gt.rotation_hz.abs() / gt.wobble_revolutions;
         let rows: Vec<_> = results
@@ -113,7 +134,11 @@ fn print_comparison(results: &Results, truth: &spinoff::sim::Truth) {
         let (ex, _) = fit(rows.iter().map(|r| r.tilt_x_urad).collect(), &t);
         let (uz, _) = fit(rows.iter().map(|r| r.tilt_z_uncorrected_urad).collect(), &t);
         let (ux, _) = fit(rows.iter().map(|r| r.tilt_x_uncorrected_urad).collect(), &t);
-        let prs: Vec<_> = results.pairs.iter().filter(|r| r.pair as usize == p && r.valid).collect();
+        let prs: Vec<_> = results
+            .pairs
+            .iter()
+            .filter(|r| r.pair as usize == p && r.valid)
+            .collect();
         let pt: Vec<f64> = prs.iter().map(|r| r.time_s).collect();
         let (pz, wz) = fit(prs.iter().map(|r| r.tilt_z_urad).collect(), &pt);
         let (px, _) = fit(prs.iter().map(|r| r.tilt_x_urad).collect(), &pt);
@@ -135,7 +160,13 @@ fn print_comparison(results: &Results, truth: &spinoff::sim::Truth) {
         );
     }
     println!();
-    println!("Without the Earth correction a single gyro is off by ωz/ωr in x and ωx/ωr in z (137 µrad at");
-    println!("0.05 rot/s for λ = 36°); the pair cancels Earth rotation with no site data. The wobble comes back");
-    println!("slightly attenuated: each revolution's estimate averages the deflection over two periods.");
+    println!(
+        "Without the Earth correction a single gyro is off by ωz/ωr in x and ωx/ωr in z (137 µrad at"
+    );
+    println!(
+        "0.05 rot/s for λ = 36°); the pair cancels Earth rotation with no site data. The wobble comes back"
+    );
+    println!(
+        "slightly attenuated: each revolution's estimate averages the deflection over two periods."
+    );
 }

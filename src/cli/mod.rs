@@ -63,6 +63,62 @@ enum Command {
         /// The recording's manifest.toml.
         manifest: PathBuf,
     },
+    /// Time the backends against this machine's read bandwidth, side by side.
+    Bench(BenchArgs),
+    /// List the GPU adapter wgpu would use (exit 1 when there is none).
+    Adapters,
+}
+
+/// Options of `spinoff bench`.
+#[derive(Debug, clap::Args)]
+struct BenchArgs {
+    /// Gyros of the generated recording.
+    #[arg(long, default_value_t = 64)]
+    gyros: usize,
+    /// Samples per gyro of the generated recording.
+    #[arg(long, default_value_t = 4_194_304)]
+    samples: usize,
+    /// |rotation rate| (rotations/s, sampled at 100 Hz): 2 gives h = 25, 0.05 gives h = 1000.
+    #[arg(long, default_value_t = 2.0)]
+    rotation_hz: f64,
+    /// Layout of the generated recording.
+    #[arg(long, value_enum, default_value_t = LayoutArg::GyroMajor)]
+    layout: LayoutArg,
+    /// Dtype of the generated recording.
+    #[arg(long, value_enum, default_value_t = DtypeArg::F4)]
+    dtype: DtypeArg,
+    /// Bench an existing recording instead of generating one.
+    #[arg(long)]
+    input: Option<PathBuf>,
+    /// Timed runs per measurement (median and min–max are reported).
+    #[arg(long, default_value_t = 5)]
+    runs: usize,
+    /// Backends to time (repeatable; default: reference, cpu, and gpu when available).
+    #[arg(long = "backend", value_enum)]
+    backends: Vec<BackendKind>,
+    /// Also run benches/numpy_peer.py on the same file and print the ratio.
+    #[arg(long)]
+    vs_numpy: bool,
+    /// Print JSON instead of the table.
+    #[arg(long)]
+    json: bool,
+    /// Where generated recordings go (cached by their parameters).
+    #[arg(long)]
+    work_dir: Option<PathBuf>,
+}
+
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum LayoutArg {
+    GyroMajor,
+    SampleMajor,
+}
+
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum DtypeArg {
+    F4,
+    F8,
+    I4,
+    I2,
 }
 
 /// Runs a parsed command line.
@@ -79,5 +135,52 @@ pub fn run(args: Args) -> Result<()> {
             no_plot,
         } => process::run(&manifest, &out, backend, !no_csv, !no_plot, quiet).map(|_| ()),
         Command::Info { manifest } => info::run(&manifest),
+        Command::Bench(b) => bench(b),
+        Command::Adapters => {
+            let adapter = spinoff::gpu::probe()?;
+            println!("{adapter}");
+            Ok(())
+        }
     }
+}
+
+fn bench(b: BenchArgs) -> Result<()> {
+    use spinoff::bench::{BenchOptions, run_bench};
+    use spinoff::manifest::Layout;
+    use spinoff::npy::Dtype;
+    let defaults = BenchOptions::default();
+    let opts = BenchOptions {
+        gyros: b.gyros,
+        samples: b.samples,
+        rotation_hz: b.rotation_hz,
+        layout: match b.layout {
+            LayoutArg::GyroMajor => Layout::GyroMajor,
+            LayoutArg::SampleMajor => Layout::SampleMajor,
+        },
+        dtype: match b.dtype {
+            DtypeArg::F4 => Dtype::F32,
+            DtypeArg::F8 => Dtype::F64,
+            DtypeArg::I4 => Dtype::I32,
+            DtypeArg::I2 => Dtype::I16,
+        },
+        input: b.input,
+        runs: b.runs,
+        backends: if b.backends.is_empty() {
+            defaults.backends
+        } else {
+            b.backends
+        },
+        vs_numpy: b.vs_numpy,
+        json: b.json,
+        work_dir: b.work_dir.unwrap_or(defaults.work_dir),
+    };
+    let report = run_bench(&opts)?;
+    if opts.json {
+        let text = serde_json::to_string_pretty(&report)
+            .map_err(|e| spinoff::Error::Usage(e.to_string()))?;
+        println!("{text}");
+    } else {
+        println!("{report}");
+    }
+    Ok(())
 }

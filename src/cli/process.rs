@@ -10,7 +10,14 @@ use spinoff::progress::Progress;
 use spinoff::recording::Recording;
 
 /// Processes `manifest` into `out` and prints a per-gyro table.
-pub fn run(manifest: &Path, out: &Path, backend: BackendKind, csv: bool, plot: bool, quiet: bool) -> Result<Results> {
+pub fn run(
+    manifest: &Path,
+    out: &Path,
+    backend: BackendKind,
+    csv: bool,
+    plot: bool,
+    quiet: bool,
+) -> Result<Results> {
     let rec = Recording::open(manifest)?;
     let (engine, why) = Engine::select(backend)?;
     if !quiet {
@@ -42,7 +49,11 @@ pub fn run(manifest: &Path, out: &Path, backend: BackendKind, csv: bool, plot: b
 /// The per-gyro and per-pair summary table.
 pub fn print_table(results: &Results) {
     let s = &results.summary;
-    let corrected = if s.earth_corrected { "Earth-corrected" } else { "NOT Earth-corrected (no [site])" };
+    let corrected = if s.earth_corrected {
+        "Earth-corrected"
+    } else {
+        "NOT Earth-corrected (no [site])"
+    };
     println!("single-gyro tilt, least squares, {corrected}; mean ± std over complete revolutions");
     println!(
         "{:<10} {:>8} {:>6} {:>22} {:>22} {:>18}",

@@ -9,7 +9,11 @@ use spinoff::sim::{SimConfig, simulate};
 /// simulates and writes the recording to `out`.
 pub fn run(config: &str, out: &Path, quiet: bool) -> Result<()> {
     let path = Path::new(config);
-    let cfg = if path.exists() { SimConfig::load(path)? } else { SimConfig::preset(config)? };
+    let cfg = if path.exists() {
+        SimConfig::load(path)?
+    } else {
+        SimConfig::preset(config)?
+    };
     let sim = simulate(&cfg)?;
     let manifest = sim.write(out)?;
     if !quiet {

@@ -205,7 +205,18 @@ fn scoped<T>(device: &wgpu::Device, what: &str, f: impl FnOnce() -> T) -> Result
     }
 }
 
+/// `bytes` within the adapter's binding and buffer limits, at least 64 KiB, in whole 2 KiB.
+fn clamp_chunk_bytes(limits: &wgpu::Limits, bytes: u64) -> u64 {
+    let cap = limits.max_storage_buffer_binding_size.min(limits.max_buffer_size);
+    bytes.min(cap).max(64 << 10) & !2047
+}
+
 impl Context {
+    /// [`clamp_chunk_bytes`] for this adapter.
+    pub fn clamp_chunk_bytes(&self, bytes: u64) -> u64 {
+        clamp_chunk_bytes(&self.limits, bytes)
+    }
+
     /// Chooses the adapter and makes the device and pipelines.
     pub fn new(options: &GpuOptions) -> Result<Context> {
         let instance = instance();
@@ -319,18 +330,12 @@ impl Context {
         })?;
         let (prep_layout, reduce_layout, picks_layout, prep, block_scan, reduce, picks) = built;
 
-        let binding_cap = limits.max_storage_buffer_binding_size.min(limits.max_buffer_size);
         let default_bytes = match std::env::var("SPINOFF_GPU_CHUNK_MIB").ok().and_then(|s| s.parse::<u64>().ok()) {
             Some(mib) => mib.max(1) << 20,
             None if summary.is_cpu => 32 << 20,
             None => 256 << 20,
         };
-        let chunk_bytes = options
-            .chunk_bytes
-            .unwrap_or(default_bytes)
-            .min(binding_cap)
-            .max(64 << 10)
-            & !2047;
+        let chunk_bytes = clamp_chunk_bytes(&limits, options.chunk_bytes.unwrap_or(default_bytes));
         Ok(Context {
             adapter: summary,
             device,

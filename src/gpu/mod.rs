@@ -221,6 +221,19 @@ impl GpuBackend {
         }
     }
 
+    /// Replaces the options of later runs (the context and adapter stay).
+    pub fn set_options(&mut self, options: GpuOptions) {
+        #[cfg(feature = "gpu")]
+        {
+            self.options = options;
+        }
+        #[cfg(not(feature = "gpu"))]
+        {
+            let _ = options;
+            match self.never {}
+        }
+    }
+
     /// The adapter in use.
     pub fn adapter(&self) -> &AdapterSummary {
         #[cfg(feature = "gpu")]

@@ -52,7 +52,7 @@ pub(crate) struct Caps {
 
 impl Caps {
     pub fn new(ctx: &Context, options: &GpuOptions) -> Caps {
-        let mut bytes = ctx.chunk_bytes;
+        let mut bytes = options.chunk_bytes.map_or(ctx.chunk_bytes, |b| ctx.clamp_chunk_bytes(b));
         if let Some(n) = options.chunk_samples {
             bytes = bytes.min(((n.max(1) * 8) as u64).next_multiple_of(2048));
         }

@@ -11,7 +11,8 @@ use spinoff::sim::{SimConfig, Simulated, simulate};
 
 /// Simulates `toml` (a simulator configuration) into `dir`.
 pub fn simulate_into(dir: &Path, toml: &str) -> (Simulated, std::path::PathBuf) {
-    let cfg = SimConfig::parse(Path::new("test.toml"), toml).unwrap_or_else(|e| panic!("config: {e}\n{toml}"));
+    let cfg = SimConfig::parse(Path::new("test.toml"), toml)
+        .unwrap_or_else(|e| panic!("config: {e}\n{toml}"));
     let sim = simulate(&cfg).expect("simulate");
     let manifest = sim.write(dir).expect("write recording");
     (sim, manifest)
