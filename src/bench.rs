@@ -595,6 +595,8 @@ pub fn synthesize(opts: &BenchOptions) -> Synthetic {
     let fs = 100.0;
     let manifest = Manifest {
         data: PathBuf::from(format!("{}.npy", stem(opts))),
+        timestamps: None,
+        timestamp_tolerance_s: None,
         layout: opts.layout,
         sample_rate_hz: fs,
         quantity: Quantity::Angle,

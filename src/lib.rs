@@ -26,5 +26,6 @@ pub mod recording;
 pub mod sim;
 pub mod solve;
 pub mod stats;
+pub mod timestamps;
 
 pub use error::{Error, Result};

@@ -86,6 +86,13 @@ pub struct Manifest {
     pub data: PathBuf,
     /// Array layout.
     pub layout: Layout,
+    /// Optional timestamps, relative to the manifest: `<f8` seconds or `<i8`
+    /// nanoseconds, one per sample (see [`crate::timestamps`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub timestamps: Option<PathBuf>,
+    /// Jitter tolerance for the timestamps, s (default 1 % of 1/fs).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub timestamp_tolerance_s: Option<f64>,
     /// Samples per second.
     pub sample_rate_hz: f64,
     /// What the samples are.
@@ -137,6 +144,16 @@ impl Manifest {
                 "`sample_rate_hz` must be a positive number, got {}",
                 self.sample_rate_hz
             )));
+        }
+        if let Some(t) = self.timestamp_tolerance_s {
+            if !(t.is_finite() && t > 0.0) {
+                return Err(bad(format!(
+                    "`timestamp_tolerance_s` must be positive, got {t}"
+                )));
+            }
+            if self.timestamps.is_none() {
+                return Err(bad("`timestamp_tolerance_s` needs `timestamps`".into()));
+            }
         }
         match (self.unit, self.counts_scale) {
             (Unit::Counts, None) => {

@@ -91,10 +91,51 @@ impl NpyHeader {
 
 const MAGIC: &[u8] = b"\x93NUMPY";
 
+/// A header whose dtype is not yet interpreted (timestamps use `<f8`/`<i8`).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct RawHeader {
+    /// The format version (major, minor).
+    pub version: (u8, u8),
+    /// The dtype descriptor as written, e.g. `<i8`.
+    pub descr: String,
+    /// Fortran (column-major) order.
+    pub fortran_order: bool,
+    /// The array's shape.
+    pub shape: Vec<usize>,
+    /// Offset of the first data byte from the start of the file.
+    pub data_offset: usize,
+}
+
 /// Parses the header at the start of `bytes` (the whole file or its first few KiB).
 ///
 /// `path` only names the file in errors.
 pub fn parse_header(path: &Path, bytes: &[u8]) -> Result<NpyHeader> {
+    let raw = parse_raw_header(path, bytes)?;
+    let bad = |reason: String| Error::NpyHeader {
+        path: path.to_path_buf(),
+        reason,
+    };
+    let descr = &raw.descr;
+    let dtype = Dtype::from_descr(descr).ok_or_else(|| {
+        bad(format!(
+            "dtype `{descr}` is not supported (use <f4, <f8, <i4 or <i2)"
+        ))
+    })?;
+    let header = NpyHeader {
+        version: raw.version,
+        dtype,
+        fortran_order: raw.fortran_order,
+        shape: raw.shape,
+        data_offset: raw.data_offset,
+    };
+    if header.data_len().is_none() {
+        return Err(bad("the shape's size overflows".into()));
+    }
+    Ok(header)
+}
+
+/// Parses and validates everything of a header but the meaning of its dtype.
+pub fn parse_raw_header(path: &Path, bytes: &[u8]) -> Result<RawHeader> {
     let bad = |reason: String| Error::NpyHeader {
         path: path.to_path_buf(),
         reason,
@@ -156,23 +197,13 @@ pub fn parse_header(path: &Path, bytes: &[u8]) -> Result<NpyHeader> {
             (k, _) => return Err(bad(format!("unexpected header key `{k}`"))),
         }
     }
-    let descr = descr.ok_or_else(|| bad("the header has no `descr`".into()))?;
-    let dtype = Dtype::from_descr(&descr).ok_or_else(|| {
-        bad(format!(
-            "dtype `{descr}` is not supported (use <f4, <f8, <i4 or <i2)"
-        ))
-    })?;
-    let header = NpyHeader {
+    Ok(RawHeader {
         version,
-        dtype,
+        descr: descr.ok_or_else(|| bad("the header has no `descr`".into()))?,
         fortran_order: fortran.ok_or_else(|| bad("the header has no `fortran_order`".into()))?,
         shape: shape.ok_or_else(|| bad("the header has no `shape`".into()))?,
         data_offset,
-    };
-    if header.data_len().is_none() {
-        return Err(bad("the shape's size overflows".into()));
-    }
-    Ok(header)
+    })
 }
 
 #[derive(Debug)]

@@ -12,6 +12,7 @@ use crate::plan::Plan;
 use crate::progress::Progress;
 use crate::recording::Recording;
 use crate::solve::{self, PairRow, RevolutionRow, Stat};
+use crate::timestamps::{self, TimingReport};
 
 /// Everything a run produces, ready to be written.
 #[derive(Clone, Debug)]
@@ -58,6 +59,8 @@ pub struct Summary {
     pub kernel_gb_per_s: f64,
     /// Whether the single-gyro tilts carry the Earth correction.
     pub earth_corrected: bool,
+    /// The timestamp check, when the manifest names timestamps.
+    pub timing: Option<TimingReport>,
     /// Per gyro.
     pub gyros: Vec<GyroSummary>,
     /// Per pair.
@@ -79,8 +82,10 @@ pub struct GyroSummary {
     pub revolutions_complete: usize,
     /// Leading/trailing partial revolutions (reported with `complete = 0`).
     pub revolutions_partial: usize,
-    /// Revolutions flagged invalid (non-finite samples or an ill-conditioned fit).
+    /// Revolutions flagged invalid (non-finite samples, a timing fault or an ill-conditioned fit).
     pub revolutions_invalid: usize,
+    /// Revolutions whose windows span a timestamp gap, duplicate or jitter.
+    pub revolutions_timing_flagged: usize,
     /// θz (Earth-corrected when a site is given), µrad.
     pub tilt_z_urad: Stat,
     /// θx (Earth-corrected when a site is given), µrad.
@@ -160,11 +165,35 @@ pub fn process(
     progress.finish();
 
     let site = m.site.as_ref();
+    let mut timing = match &m.timestamps {
+        Some(t) => {
+            let path = recording
+                .manifest_path
+                .parent()
+                .unwrap_or(std::path::Path::new("."))
+                .join(t);
+            Some(timestamps::check(
+                &path,
+                recording.samples_per_gyro,
+                m.sample_rate_hz,
+                m.timestamp_tolerance_s,
+            )?)
+        }
+        None => None,
+    };
     let mut rows = Vec::new();
     let mut per_gyro: Vec<std::ops::Range<usize>> = Vec::new();
     for (g, (plan, st)) in plans.iter().zip(&stats).enumerate() {
         let start = rows.len();
         rows.extend(solve::gyro_rows(g as u32, plan, st, site));
+        if let Some(t) = timing.as_mut() {
+            for (row, rev) in rows[start..].iter_mut().zip(&plan.revolutions) {
+                if t.spans_bad_interval(rev.footprint.0, rev.footprint.1) {
+                    row.flag_timing();
+                    t.revolutions_flagged += 1;
+                }
+            }
+        }
         per_gyro.push(start..rows.len());
     }
     let index_of = |name: &str| m.gyro.iter().position(|g| g.name == name);
@@ -219,6 +248,7 @@ pub fn process(
                 revolutions_complete: rs.iter().filter(|r| r.complete).count(),
                 revolutions_partial: rs.iter().filter(|r| !r.complete).count(),
                 revolutions_invalid: rs.iter().filter(|r| !r.valid).count(),
+                revolutions_timing_flagged: rs.iter().filter(|r| !r.timing_ok).count(),
                 tilt_z_urad: Stat::of(good().map(|r| r.tilt_z_urad)),
                 tilt_x_urad: Stat::of(good().map(|r| r.tilt_x_urad)),
                 tilt_z_uncorrected_urad: Stat::of(good().map(|r| r.tilt_z_uncorrected_urad)),
@@ -244,6 +274,7 @@ pub fn process(
         wall_s: wall.elapsed().as_secs_f64(),
         kernel_gb_per_s: bytes_processed as f64 / kernel_s.max(1e-12) / 1e9,
         earth_corrected: site.is_some(),
+        timing,
         gyros,
         pairs: pair_summaries,
     };

@@ -47,8 +47,11 @@ pub struct RevolutionRow {
     pub samples: u32,
     /// All window starts present.
     pub complete: bool,
-    /// No invalid sample and a well-conditioned fit.
+    /// No invalid sample, no timing fault and a well-conditioned fit.
     pub valid: bool,
+    /// No gap, duplicate or excess jitter in the timestamps of its windows
+    /// (always true without timestamps).
+    pub timing_ok: bool,
     /// Whether `tilt_*_urad` carry the Earth correction.
     pub earth_corrected: bool,
 }
@@ -163,10 +166,33 @@ pub fn gyro_rows(
                 samples: st.count as u32,
                 complete: rev.complete,
                 valid,
+                timing_ok: true,
                 earth_corrected: site.is_some(),
             }
         })
         .collect()
+}
+
+impl RevolutionRow {
+    /// Flags the row for a timing fault: invalid, with no numbers.
+    pub fn flag_timing(&mut self) {
+        self.timing_ok = false;
+        self.valid = false;
+        for x in [
+            &mut self.tilt_z_urad,
+            &mut self.tilt_x_urad,
+            &mut self.tilt_z_uncorrected_urad,
+            &mut self.tilt_x_uncorrected_urad,
+            &mut self.tilt_z_q0_urad,
+            &mut self.tilt_x_q1_urad,
+            &mut self.tilt_z_q2_urad,
+            &mut self.tilt_x_q3_urad,
+            &mut self.rate_offset_deg_h,
+            &mut self.residual_urad,
+        ] {
+            *x = f64::NAN;
+        }
+    }
 }
 
 /// Solves a counter-rotating pair revolution by revolution (METHOD §5).

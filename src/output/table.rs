@@ -112,6 +112,7 @@ impl Record for RevolutionRow {
         ("samples", Kind::U32),
         ("complete", Kind::Bool),
         ("valid", Kind::Bool),
+        ("timing_ok", Kind::Bool),
         ("earth_corrected", Kind::Bool),
     ];
     const LABEL_COLUMN: &'static str = "gyro_name";
@@ -143,6 +144,7 @@ impl Record for RevolutionRow {
         f(Value::U32(self.samples));
         f(Value::Bool(self.complete));
         f(Value::Bool(self.valid));
+        f(Value::Bool(self.timing_ok));
         f(Value::Bool(self.earth_corrected));
     }
 }
@@ -349,6 +351,7 @@ mod tests {
             samples: 200,
             complete: k >= 0,
             valid: k % 3 != 0,
+            timing_ok: k % 5 != 0,
             earth_corrected: true,
         }
     }

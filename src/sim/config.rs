@@ -526,7 +526,9 @@ impl SimConfig {
     pub fn manifest(&self) -> Result<Manifest> {
         Ok(Manifest {
             data: PathBuf::from("data.npy"),
-            layout: self.layout,
+            timestamps: None,
+        timestamp_tolerance_s: None,
+        layout: self.layout,
             sample_rate_hz: self.fs()?,
             quantity: self.quantity,
             unit: self.unit,
