@@ -12,10 +12,12 @@
 #![deny(missing_docs)]
 
 pub mod backend;
+pub mod batch;
 pub mod bench;
 pub mod earth;
 pub mod error;
 pub mod gpu;
+pub mod import;
 pub mod manifest;
 pub mod npy;
 pub mod output;

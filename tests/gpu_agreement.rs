@@ -161,8 +161,18 @@ impl Case {
 
     fn build(&self) -> (Store, Vec<Plan>) {
         let gyros = self.rotations.len();
-        let at = |g: usize, i: usize| if self.sample_major { i * gyros + g } else { g * self.len + i };
-        fn fill<T: Default + Clone>(case: &Case, at: impl Fn(usize, usize) -> usize, f: impl Fn(f64) -> T) -> Vec<T> {
+        let at = |g: usize, i: usize| {
+            if self.sample_major {
+                i * gyros + g
+            } else {
+                g * self.len + i
+            }
+        };
+        fn fill<T: Default + Clone>(
+            case: &Case,
+            at: impl Fn(usize, usize) -> usize,
+            f: impl Fn(f64) -> T,
+        ) -> Vec<T> {
             let gyros = case.rotations.len();
             let mut v = vec![T::default(); gyros * case.len];
             for g in 0..gyros {
@@ -239,7 +249,12 @@ fn compare(label: &str, plan: &Plan, reference: &[RevStats], gpu: &[RevStats]) -
             assert!(close(a, b, 1e-9 * n), "{at}: {name} {a} vs {b}");
         }
         let rate_tol = 1e-6 * r.rate_sum.abs() + 1e-12 * n;
-        assert!(close(r.rate_sum, g.rate_sum, rate_tol), "{at}: rate_sum {} vs {}", r.rate_sum, g.rate_sum);
+        assert!(
+            close(r.rate_sum, g.rate_sum, rate_tol),
+            "{at}: rate_sum {} vs {}",
+            r.rate_sum,
+            g.rate_sum
+        );
         assert!(
             close(r.sum_y2, g.sum_y2, 1e-5 * r.sum_y2 + 1e-20 * n),
             "{at}: sum_y2 {} vs {}",
@@ -247,13 +262,25 @@ fn compare(label: &str, plan: &Plan, reference: &[RevStats], gpu: &[RevStats]) -
             g.sum_y2
         );
         for q in 0..4 {
-            assert!(close(r.picks[q], g.picks[q], 1e-8), "{at}: pick {q} {} vs {}", r.picks[q], g.picks[q]);
+            assert!(
+                close(r.picks[q], g.picks[q], 1e-8),
+                "{at}: pick {q} {} vs {}",
+                r.picks[q],
+                g.picks[q]
+            );
         }
         let fr = spinoff::solve::fit(r, gain);
         let fg = spinoff::solve::fit(g, gain);
         if fr.conditioned {
             let d = (fr.c - fg.c).abs().max((fr.s - fg.s).abs());
-            assert!(d <= 1e-8, "{at}: tilt differs by {d:e} rad (C {} vs {}, S {} vs {})", fr.c, fg.c, fr.s, fg.s);
+            assert!(
+                d <= 1e-8,
+                "{at}: tilt differs by {d:e} rad (C {} vs {}, S {} vs {})",
+                fr.c,
+                fg.c,
+                fr.s,
+                fg.s
+            );
             worst = worst.max(d);
         }
     }
@@ -269,7 +296,9 @@ fn check(case: &Case, gpu: &GpuBackend) -> f64 {
         .unwrap_or_else(|e| panic!("{case:?}: {e}"));
     let mut worst = 0.0f64;
     for (g, (c, p)) in channels.iter().zip(&plans).enumerate() {
-        let want = ReferenceBackend::new().revolution_stats(c, p).expect("reference");
+        let want = ReferenceBackend::new()
+            .revolution_stats(c, p)
+            .expect("reference");
         worst = worst.max(compare(&format!("{case:?} gyro {g}"), p, &want, &got[g]));
     }
     worst
@@ -277,10 +306,18 @@ fn check(case: &Case, gpu: &GpuBackend) -> f64 {
 
 #[test]
 fn f32_wrapped_angle_whole_and_fractional_lags() {
-    let Some(mut gpu) = gpu(small_chunks(1000)) else { return };
+    let Some(mut gpu) = gpu(small_chunks(1000)) else {
+        return;
+    };
     let mut worst = 0.0f64;
     // (fs, rotation): n = 50 (h whole), 58.8 and 33.3 (fractional), 333.3 reverse, 4.5 (tiny).
-    for &(fs, hz) in &[(100.0, 2.0), (100.0, 1.7), (100.0, 3.0), (100.0, -0.3), (90.0, 20.0)] {
+    for &(fs, hz) in &[
+        (100.0, 2.0),
+        (100.0, 1.7),
+        (100.0, 3.0),
+        (100.0, -0.3),
+        (90.0, 20.0),
+    ] {
         let n = fs / f64::abs(hz);
         for &phase in &[0.0, 77.0, 271.5] {
             for &len in &[(2.0 * n) as usize + 3, (7.3 * n) as usize] {
@@ -288,7 +325,12 @@ fn f32_wrapped_angle_whole_and_fractional_lags() {
                 let plans = case.build().1;
                 let reach = plans[0].full.reach();
                 // Chunk boundaries that fall at every offset within a revolution.
-                for chunk in [reach + 1, reach + 7, reach + (n * 0.37) as usize + 1, 3 * reach + 5] {
+                for chunk in [
+                    reach + 1,
+                    reach + 7,
+                    reach + (n * 0.37) as usize + 1,
+                    3 * reach + 5,
+                ] {
                     gpu.set_options(small_chunks(chunk));
                     worst = worst.max(check(&case, &gpu));
                 }
@@ -300,7 +342,9 @@ fn f32_wrapped_angle_whole_and_fractional_lags() {
 
 #[test]
 fn every_dtype_unit_and_layout() {
-    let Some(gpu) = gpu(small_chunks(700)) else { return };
+    let Some(gpu) = gpu(small_chunks(700)) else {
+        return;
+    };
     let mut worst = 0.0f64;
     for sample_major in [false, true] {
         for &(dtype, scale, wrap) in &[
@@ -337,7 +381,9 @@ fn every_dtype_unit_and_layout() {
 
 #[test]
 fn rate_and_delta_angle_input() {
-    let Some(gpu) = gpu(small_chunks(500)) else { return };
+    let Some(gpu) = gpu(small_chunks(500)) else {
+        return;
+    };
     for quantity in [Quantity::Rate, Quantity::DeltaAngle] {
         for &(dtype, scale) in &[(Dtype::F32, 1.0), (Dtype::F64, 1.0), (Dtype::I32, 1e-9)] {
             for sample_major in [false, true] {
@@ -357,8 +403,14 @@ fn rate_and_delta_angle_input() {
 fn wrap_heavy_data() {
     // ψ = 1° at 2 rotations/s: 0.22 rad/s, wraps every 29 s of data; here
     // faster still (3 rad/s: a wrap every ~2 s), in deg, f32 and i32 counts.
-    let Some(gpu) = gpu(small_chunks(333)) else { return };
-    for &(dtype, scale) in &[(Dtype::F32, 1.0), (Dtype::F32, std::f64::consts::PI / 180.0), (Dtype::I32, 1e-7)] {
+    let Some(gpu) = gpu(small_chunks(333)) else {
+        return;
+    };
+    for &(dtype, scale) in &[
+        (Dtype::F32, 1.0),
+        (Dtype::F32, std::f64::consts::PI / 180.0),
+        (Dtype::I32, 1e-7),
+    ] {
         for &rate in &[0.22, 3.0, -3.0] {
             let mut case = Case::angle(100.0, 2.0, 5.0, 6000);
             case.rotations.push((-1.7, 90.0));
@@ -373,7 +425,9 @@ fn wrap_heavy_data() {
 
 #[test]
 fn non_finite_samples_are_counted() {
-    let Some(gpu) = gpu(small_chunks(400)) else { return };
+    let Some(gpu) = gpu(small_chunks(400)) else {
+        return;
+    };
     for dtype in [Dtype::F32, Dtype::F64] {
         for quantity in [Quantity::Angle, Quantity::Rate] {
             let mut case = Case::angle(100.0, 2.0, 0.0, 3000);
@@ -387,10 +441,18 @@ fn non_finite_samples_are_counted() {
 
 #[test]
 fn short_channels() {
-    let Some(gpu) = gpu(small_chunks(300)) else { return };
+    let Some(gpu) = gpu(small_chunks(300)) else {
+        return;
+    };
     for &hz in &[2.0, 1.7] {
         let n = 100.0 / f64::abs(hz);
-        for len in [(n as usize) + 2, (2.0 * n) as usize - 1, (2.0 * n) as usize, (2.0 * n) as usize + 1, (2.0 * n) as usize + 4] {
+        for len in [
+            (n as usize) + 2,
+            (2.0 * n) as usize - 1,
+            (2.0 * n) as usize,
+            (2.0 * n) as usize + 1,
+            (2.0 * n) as usize + 4,
+        ] {
             let case = Case::angle(100.0, hz, 30.0, len);
             check(&case, &gpu);
         }
@@ -399,7 +461,9 @@ fn short_channels() {
 
 #[test]
 fn dirty_buffers_reused_across_runs() {
-    let Some(gpu) = gpu(small_chunks(900)) else { return };
+    let Some(gpu) = gpu(small_chunks(900)) else {
+        return;
+    };
     let case = Case::angle(100.0, 1.7, 12.0, 5000);
     let mut other = Case::angle(100.0, -3.0, 0.0, 3001);
     other.dtype = Dtype::I16;
@@ -431,7 +495,9 @@ fn streams_a_recording_100_times_the_chunk_budget() {
 /// The chunk size follows the adapter's limits and the options.
 #[test]
 fn chunk_size_is_bounded() {
-    let Some(gpu) = gpu(GpuOptions::default()) else { return };
+    let Some(gpu) = gpu(GpuOptions::default()) else {
+        return;
+    };
     let store = Store::F32(vec![0.0; 16]);
     let ch = Channel::contiguous(store.samples(), Quantity::Angle, 1.0, false);
     let n = gpu.chunk_samples(&ch);
@@ -445,17 +511,23 @@ fn chunk_size_is_bounded() {
 #[test]
 #[ignore]
 fn one_gib_recording() {
-    let Some(gpu) = gpu(GpuOptions::default()) else { return };
+    let Some(gpu) = gpu(GpuOptions::default()) else {
+        return;
+    };
     let mut case = Case::angle(1000.0, 2.0, 0.0, 64 << 20);
     case.rotations = vec![(2.0, 0.0), (-2.0, 90.0), (1.3, 10.0), (-0.7, 0.0)];
     let t = std::time::Instant::now();
     let worst = check(&case, &gpu);
-    eprintln!("1 GiB: {:.1} s with the reference; largest tilt difference {worst:e} rad", t.elapsed().as_secs_f64());
+    eprintln!(
+        "1 GiB: {:.1} s with the reference; largest tilt difference {worst:e} rad",
+        t.elapsed().as_secs_f64()
+    );
 }
 
 #[test]
 fn auto_selection_names_its_choice() {
-    let (engine, why) = spinoff::backend::Engine::select(spinoff::backend::BackendKind::Auto).expect("auto always selects");
+    let (engine, why) = spinoff::backend::Engine::select(spinoff::backend::BackendKind::Auto)
+        .expect("auto always selects");
     assert!(!why.is_empty());
     eprintln!("auto: {} — {why}", engine.backend().name());
 }

@@ -14,10 +14,16 @@ fn shaders() -> Vec<(String, naga::Module)> {
         let text = std::fs::read_to_string(&path).expect("readable shader");
         let module = naga::front::wgsl::parse_str(&text)
             .unwrap_or_else(|e| panic!("{}: {}", path.display(), e.emit_to_string(&text)));
-        naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::empty())
-            .validate(&module)
-            .unwrap_or_else(|e| panic!("{}: {}", path.display(), e.emit_to_string(&text)));
-        out.push((path.file_name().unwrap().to_string_lossy().into_owned(), module));
+        naga::valid::Validator::new(
+            naga::valid::ValidationFlags::all(),
+            naga::valid::Capabilities::empty(),
+        )
+        .validate(&module)
+        .unwrap_or_else(|e| panic!("{}: {}", path.display(), e.emit_to_string(&text)));
+        out.push((
+            path.file_name().unwrap().to_string_lossy().into_owned(),
+            module,
+        ));
     }
     out.sort_by(|a, b| a.0.cmp(&b.0));
     out
@@ -52,10 +58,21 @@ fn struct_layout(module: &naga::Module, name: &str) -> (Vec<(String, u32)>, u32)
 #[test]
 fn params_layout_is_shared() {
     let found = shaders();
-    let layouts: Vec<_> = found.iter().map(|(n, m)| (n, struct_layout(m, "Params"))).collect();
+    let layouts: Vec<_> = found
+        .iter()
+        .map(|(n, m)| (n, struct_layout(m, "Params")))
+        .collect();
     for (name, layout) in &layouts[1..] {
-        assert_eq!(layout, &layouts[0].1, "Params in {name} differs from {}", layouts[0].0);
+        assert_eq!(
+            layout, &layouts[0].1,
+            "Params in {name} differs from {}",
+            layouts[0].0
+        );
     }
     #[cfg(feature = "gpu")]
-    assert_eq!(layouts[0].1.1 as usize, spinoff::gpu::PARAMS_SIZE, "host Params size");
+    assert_eq!(
+        layouts[0].1.1 as usize,
+        spinoff::gpu::PARAMS_SIZE,
+        "host Params size"
+    );
 }

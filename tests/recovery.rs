@@ -47,6 +47,26 @@ fn single_gyro_and_pair_recover_static_tilt_everywhere() {
                     checked += 1;
                 }
                 assert!(checked >= 4, "{ctx}: only {checked} complete revolutions");
+                // The patent's quarter-phase picks interpolate y linearly between
+                // the two bracketing samples: error ≤ A·(ωr/fs)²/8 for the
+                // fundamental of amplitude A = |θ| + |Earth term| (≤ 50 µrad).
+                let pick_tol =
+                    50.0 * (std::f64::consts::TAU * rate / 100.0).powi(2) / 8.0 + TILT_TOL_URAD;
+                for r in res.rows.iter().filter(|r| r.complete) {
+                    for (q, v, truth) in [
+                        (0, r.tilt_z_q0_urad, TRUE_Z),
+                        (1, r.tilt_x_q1_urad, TRUE_X),
+                        (2, r.tilt_z_q2_urad, TRUE_Z),
+                        (3, r.tilt_x_q3_urad, TRUE_X),
+                    ] {
+                        assert!(
+                            (v - truth).abs() <= pick_tol,
+                            "{ctx}: gyro {} rev {} pick {q}: {v} (tol {pick_tol})",
+                            r.gyro,
+                            r.revolution
+                        );
+                    }
+                }
                 let (wx_true, wz_true) = (
                     -OMEGA_EARTH_RAD_S * lat.to_radians().cos() * az.to_radians().sin(),
                     OMEGA_EARTH_RAD_S * lat.to_radians().sin(),

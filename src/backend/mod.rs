@@ -86,7 +86,9 @@ impl Engine {
                 let found = match crate::gpu::probe() {
                     Ok(adapter) if !adapter.is_cpu => match crate::gpu::GpuBackend::new() {
                         Ok(gpu) => {
-                            let why = format!("auto: found the GPU adapter {adapter}, using the gpu backend");
+                            let why = format!(
+                                "auto: found the GPU adapter {adapter}, using the gpu backend"
+                            );
                             return Ok((Engine::Gpu(gpu), why));
                         }
                         Err(e) => format!("the GPU adapter {adapter} failed to open ({e})"),
@@ -95,7 +97,10 @@ impl Engine {
                     Err(e) => e.to_string(),
                 };
                 let cpu = CpuBackend::new();
-                let why = format!("auto: {found}; using the cpu backend ({})", cpu.path().detail());
+                let why = format!(
+                    "auto: {found}; using the cpu backend ({})",
+                    cpu.path().detail()
+                );
                 Ok((Engine::Cpu(cpu), why))
             }
             BackendKind::Cpu => {

@@ -1,6 +1,8 @@
 //! Subcommands of the `spinoff` binary. Exit codes: 0 ok, 1 bad input, 2 usage.
 
+mod batch;
 mod demo;
+mod import;
 mod info;
 mod process;
 mod simulate;
@@ -58,6 +60,13 @@ enum Command {
         #[arg(long)]
         no_plot: bool,
     },
+    /// Process every recording under an archive folder: atomic, resumable, shardable.
+    Batch(batch::BatchArgs),
+    /// Rebuild OUT/archive.csv from the results folders under OUT (e.g. after copying shards together).
+    Merge {
+        /// The batch output folder.
+        out: PathBuf,
+    },
     /// Describe a recording: shape, dtype, duration, revolutions per gyro, pairs.
     Info {
         /// The recording's manifest.toml.
@@ -67,6 +76,8 @@ enum Command {
     Bench(BenchArgs),
     /// List the GPU adapter wgpu would use (exit 1 when there is none).
     Adapters,
+    /// Convert a logged CSV into a recording (data.npy + manifest.toml), streaming.
+    Import(import::ImportArgs),
 }
 
 /// Options of `spinoff bench`.
@@ -134,8 +145,11 @@ pub fn run(args: Args) -> Result<()> {
             no_csv,
             no_plot,
         } => process::run(&manifest, &out, backend, !no_csv, !no_plot, quiet).map(|_| ()),
+        Command::Batch(b) => batch::run(b, quiet),
+        Command::Merge { out } => batch::merge(&out, quiet),
         Command::Info { manifest } => info::run(&manifest),
         Command::Bench(b) => bench(b),
+        Command::Import(a) => import::run(a, quiet),
         Command::Adapters => {
             let adapter = spinoff::gpu::probe()?;
             println!("{adapter}");

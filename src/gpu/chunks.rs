@@ -49,7 +49,11 @@ impl Chunk {
 /// Cuts `plan` into chunks of at most `max_samples` loaded samples and
 /// `max_items` work items. Chunks start at revolution starts, except inside a
 /// revolution too long for one chunk.
-pub(crate) fn plan_chunks(plan: &Plan, max_samples: usize, max_items: usize) -> Result<Vec<Chunk>, String> {
+pub(crate) fn plan_chunks(
+    plan: &Plan,
+    max_samples: usize,
+    max_items: usize,
+) -> Result<Vec<Chunk>, String> {
     let Some(last) = plan.last_window_start else {
         return Ok(Vec::new());
     };
@@ -95,7 +99,9 @@ pub(crate) fn plan_chunks(plan: &Plan, max_samples: usize, max_items: usize) -> 
             break;
         }
         if end == w {
-            return Err(format!("internal: the revolutions do not cover window start {w}"));
+            return Err(format!(
+                "internal: the revolutions do not cover window start {w}"
+            ));
         }
         bounds.push(end);
         w = end;
@@ -190,11 +196,10 @@ mod tests {
                 let rev = &p.revolutions[r as usize];
                 let first = c.lo + it.start as usize;
                 assert_eq!(first - rev.start, it.table_offset as usize);
-                for i in first..first + it.count as usize {
-                    assert!(i >= rev.start && i < rev.end);
-                    assert!(i - c.lo + reach < c.len, "stencil leaves the chunk");
-                    covered[i] += 1;
-                }
+                let last = first + it.count as usize - 1;
+                assert!(first >= rev.start && last < rev.end);
+                assert!(last - c.lo + reach < c.len, "stencil leaves the chunk");
+                covered[first..=last].iter_mut().for_each(|n| *n += 1);
             }
             for &pos in &c.picks {
                 assert!(pos as usize + reach < c.len);
@@ -214,7 +219,12 @@ mod tests {
 
     #[test]
     fn chunks_cover_every_window_once() {
-        for (len, hz, phase) in [(1000, 2.0, 0.0), (1003, 1.7, 33.0), (5000, -0.3, 190.0), (200, 2.0, 10.0)] {
+        for (len, hz, phase) in [
+            (1000, 2.0, 0.0),
+            (1003, 1.7, 33.0),
+            (5000, -0.3, 190.0),
+            (200, 2.0, 10.0),
+        ] {
             let p = plan(len, hz, phase);
             let reach = p.full.reach();
             for max in [reach + 1, reach + 7, 2 * reach + 3, 3 * reach, 10_000] {

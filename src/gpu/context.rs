@@ -124,16 +124,17 @@ fn instance() -> wgpu::Instance {
 
 /// Adapters that can run the shaders, best first.
 fn suitable(instance: &wgpu::Instance) -> Vec<wgpu::Adapter> {
-    let mut adapters: Vec<wgpu::Adapter> = pollster::block_on(instance.enumerate_adapters(wgpu::Backends::all()))
-        .into_iter()
-        .filter(|a| {
-            let down = a.get_downlevel_capabilities();
-            let limits = a.limits();
-            down.flags.contains(wgpu::DownlevelFlags::COMPUTE_SHADERS)
-                && limits.max_storage_buffers_per_shader_stage >= 6
-                && limits.max_compute_invocations_per_workgroup >= 256
-        })
-        .collect();
+    let mut adapters: Vec<wgpu::Adapter> =
+        pollster::block_on(instance.enumerate_adapters(wgpu::Backends::all()))
+            .into_iter()
+            .filter(|a| {
+                let down = a.get_downlevel_capabilities();
+                let limits = a.limits();
+                down.flags.contains(wgpu::DownlevelFlags::COMPUTE_SHADERS)
+                    && limits.max_storage_buffers_per_shader_stage >= 6
+                    && limits.max_compute_invocations_per_workgroup >= 256
+            })
+            .collect();
     let rank = |a: &wgpu::Adapter| {
         let info = a.get_info();
         let kind = match info.device_type {
@@ -184,6 +185,14 @@ fn choose(instance: &wgpu::Instance) -> Result<wgpu::Adapter> {
     })
 }
 
+/// Every suitable adapter, best first.
+pub(crate) fn adapters() -> Vec<AdapterSummary> {
+    suitable(&instance())
+        .iter()
+        .map(|a| summary(&a.get_info()))
+        .collect()
+}
+
 /// What [`Context::new`] would run on.
 pub(crate) fn probe() -> Result<AdapterSummary> {
     Ok(summary(&choose(&instance())?.get_info()))
@@ -207,7 +216,9 @@ fn scoped<T>(device: &wgpu::Device, what: &str, f: impl FnOnce() -> T) -> Result
 
 /// `bytes` within the adapter's binding and buffer limits, at least 64 KiB, in whole 2 KiB.
 fn clamp_chunk_bytes(limits: &wgpu::Limits, bytes: u64) -> u64 {
-    let cap = limits.max_storage_buffer_binding_size.min(limits.max_buffer_size);
+    let cap = limits
+        .max_storage_buffer_binding_size
+        .min(limits.max_buffer_size);
     bytes.min(cap).max(64 << 10) & !2047
 }
 
@@ -305,32 +316,46 @@ impl Context {
                     storage(8, false),
                 ],
             });
-            let prep_module = device.create_shader_module(wgpu::include_wgsl!("../../shaders/prep.wgsl"));
-            let stencil_module = device.create_shader_module(wgpu::include_wgsl!("../../shaders/stencil.wgsl"));
-            let pipeline = |layout: &wgpu::BindGroupLayout, module: &wgpu::ShaderModule, entry: &str| {
-                let pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-                    label: Some(entry),
-                    bind_group_layouts: &[Some(layout)],
-                    immediate_size: 0,
-                });
-                device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                    label: Some(entry),
-                    layout: Some(&pl),
-                    module,
-                    entry_point: Some(entry),
-                    compilation_options: Default::default(),
-                    cache: None,
-                })
-            };
+            let prep_module =
+                device.create_shader_module(wgpu::include_wgsl!("../../shaders/prep.wgsl"));
+            let stencil_module =
+                device.create_shader_module(wgpu::include_wgsl!("../../shaders/stencil.wgsl"));
+            let pipeline =
+                |layout: &wgpu::BindGroupLayout, module: &wgpu::ShaderModule, entry: &str| {
+                    let pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                        label: Some(entry),
+                        bind_group_layouts: &[Some(layout)],
+                        immediate_size: 0,
+                    });
+                    device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                        label: Some(entry),
+                        layout: Some(&pl),
+                        module,
+                        entry_point: Some(entry),
+                        compilation_options: Default::default(),
+                        cache: None,
+                    })
+                };
             let prep = pipeline(&prep_layout, &prep_module, "prep");
             let block_scan = pipeline(&prep_layout, &prep_module, "block_scan");
             let reduce = pipeline(&reduce_layout, &stencil_module, "reduce");
             let picks = pipeline(&picks_layout, &stencil_module, "picks");
-            (prep_layout, reduce_layout, picks_layout, prep, block_scan, reduce, picks)
+            (
+                prep_layout,
+                reduce_layout,
+                picks_layout,
+                prep,
+                block_scan,
+                reduce,
+                picks,
+            )
         })?;
         let (prep_layout, reduce_layout, picks_layout, prep, block_scan, reduce, picks) = built;
 
-        let default_bytes = match std::env::var("SPINOFF_GPU_CHUNK_MIB").ok().and_then(|s| s.parse::<u64>().ok()) {
+        let default_bytes = match std::env::var("SPINOFF_GPU_CHUNK_MIB")
+            .ok()
+            .and_then(|s| s.parse::<u64>().ok())
+        {
             Some(mib) => mib.max(1) << 20,
             None if summary.is_cpu => 32 << 20,
             None => 256 << 20,
@@ -369,9 +394,15 @@ impl Context {
     /// Returns the first error the device reported since the last check.
     pub fn check(&self) -> Result<()> {
         if let Some(reason) = self.lost.lock().ok().and_then(|l| l.clone()) {
-            return Err(Error::Gpu(format!("the device was lost ({reason}) on {}", self.adapter)));
+            return Err(Error::Gpu(format!(
+                "the device was lost ({reason}) on {}",
+                self.adapter
+            )));
         }
-        let mut errors = self.errors.lock().map_err(|_| Error::Gpu("error log poisoned".into()))?;
+        let mut errors = self
+            .errors
+            .lock()
+            .map_err(|_| Error::Gpu("error log poisoned".into()))?;
         if let Some(first) = errors.first().cloned() {
             let more = errors.len() - 1;
             errors.clear();

@@ -56,10 +56,21 @@ impl Format {
 
 /// Samples `[lo, lo + len)` of a native-format channel as bytes: borrowed
 /// straight from the mmap when contiguous, else gathered into `scratch`.
-pub(crate) fn native_bytes<'a>(channel: &Channel<'a>, lo: usize, len: usize, scratch: &'a mut Vec<u8>) -> &'a [u8] {
+pub(crate) fn native_bytes<'a>(
+    channel: &Channel<'a>,
+    lo: usize,
+    len: usize,
+    scratch: &'a mut Vec<u8>,
+) -> &'a [u8] {
     let first = channel.offset + lo * channel.stride;
     let stride = channel.stride;
-    fn gather<T: bytemuck::Pod>(s: &[T], first: usize, stride: usize, len: usize, scratch: &mut Vec<u8>) {
+    fn gather<T: bytemuck::Pod>(
+        s: &[T],
+        first: usize,
+        stride: usize,
+        len: usize,
+        scratch: &mut Vec<u8>,
+    ) {
         scratch.clear();
         scratch.reserve(len * std::mem::size_of::<T>());
         for k in 0..len {
@@ -209,7 +220,13 @@ pub(crate) struct PhaseTable {
 impl PhaseTable {
     /// The table for the longest revolution of `plan`.
     pub fn new(plan: &Plan) -> PhaseTable {
-        let len = plan.revolutions.iter().map(|r| r.end - r.start).max().unwrap_or(0).max(1);
+        let len = plan
+            .revolutions
+            .iter()
+            .map(|r| r.end - r.start)
+            .max()
+            .unwrap_or(0)
+            .max(1);
         let beta = plan.omega_r() / plan.sample_rate_hz;
         let mut t = PhaseTable {
             trig: Vec::with_capacity(len),

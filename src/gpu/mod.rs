@@ -166,9 +166,25 @@ pub struct GpuBenchTimes {
 /// how it uploads it (the `Err` says why not).
 pub fn supports(channel: &Channel<'_>) -> std::result::Result<(), String> {
     if !(channel.scale_to_rad.is_finite() && channel.scale_to_rad > 0.0) {
-        return Err(format!("scale {} rad per unit is not usable", channel.scale_to_rad));
+        return Err(format!(
+            "scale {} rad per unit is not usable",
+            channel.scale_to_rad
+        ));
     }
     Ok(())
+}
+
+/// Every adapter that can run the shaders, best first (for `spinoff adapters`
+/// and CI logs); empty when there is none.
+pub fn adapters() -> Result<Vec<AdapterSummary>> {
+    #[cfg(feature = "gpu")]
+    {
+        Ok(context::adapters())
+    }
+    #[cfg(not(feature = "gpu"))]
+    {
+        Err(Error::GpuDisabled)
+    }
 }
 
 /// The adapter `GpuBackend::new` would use, without creating a device.
@@ -187,7 +203,7 @@ pub fn probe() -> Result<AdapterSummary> {
 /// made once and reused for every channel and call.
 pub struct GpuBackend {
     #[cfg(feature = "gpu")]
-    ctx: context::Context,
+    ctx: Box<context::Context>,
     #[cfg(feature = "gpu")]
     options: GpuOptions,
     #[cfg(not(feature = "gpu"))]
@@ -196,7 +212,9 @@ pub struct GpuBackend {
 
 impl std::fmt::Debug for GpuBackend {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("GpuBackend").field("describe", &self.describe()).finish()
+        f.debug_struct("GpuBackend")
+            .field("describe", &self.describe())
+            .finish()
     }
 }
 
@@ -211,7 +229,7 @@ impl GpuBackend {
     pub fn with_options(options: GpuOptions) -> Result<GpuBackend> {
         #[cfg(feature = "gpu")]
         {
-            let ctx = context::Context::new(&options)?;
+            let ctx = Box::new(context::Context::new(&options)?);
             Ok(GpuBackend { ctx, options })
         }
         #[cfg(not(feature = "gpu"))]
@@ -270,7 +288,11 @@ impl Backend for GpuBackend {
     }
 
     fn revolution_stats(&self, channel: &Channel<'_>, plan: &Plan) -> Result<Vec<RevStats>> {
-        let mut all = self.all_revolution_stats(std::slice::from_ref(channel), std::slice::from_ref(plan), &Progress::hidden())?;
+        let mut all = self.all_revolution_stats(
+            std::slice::from_ref(channel),
+            std::slice::from_ref(plan),
+            &Progress::hidden(),
+        )?;
         Ok(all.pop().unwrap_or_default())
     }
 
@@ -288,7 +310,15 @@ impl Backend for GpuBackend {
                     reason,
                 })?;
             }
-            run::run(&self.ctx, &self.options, channels, plans, run::Mode::Full, progress).map(|r| r.stats)
+            run::run(
+                &self.ctx,
+                &self.options,
+                channels,
+                plans,
+                run::Mode::Full,
+                progress,
+            )
+            .map(|r| r.stats)
         }
         #[cfg(not(feature = "gpu"))]
         {

@@ -5,10 +5,10 @@
 
 use std::sync::{Arc, Mutex};
 
-use super::chunks::{plan_chunks, Chunk, BLOCK};
-use super::context::{Context, Item, Params, Partial};
-use super::host::{native_bytes, theta_df, Format, PhaseTable};
 use super::GpuOptions;
+use super::chunks::{BLOCK, Chunk, plan_chunks};
+use super::context::{Context, Item, Params, Partial};
+use super::host::{Format, PhaseTable, native_bytes, theta_df};
 use crate::error::{Error, Result};
 use crate::plan::{Lag, Plan};
 use crate::progress::Progress;
@@ -52,7 +52,9 @@ pub(crate) struct Caps {
 
 impl Caps {
     pub fn new(ctx: &Context, options: &GpuOptions) -> Caps {
-        let mut bytes = options.chunk_bytes.map_or(ctx.chunk_bytes, |b| ctx.clamp_chunk_bytes(b));
+        let mut bytes = options
+            .chunk_bytes
+            .map_or(ctx.chunk_bytes, |b| ctx.clamp_chunk_bytes(b));
         if let Some(n) = options.chunk_samples {
             bytes = bytes.min(((n.max(1) * 8) as u64).next_multiple_of(2048));
         }
@@ -129,100 +131,126 @@ impl Slot {
     fn new(ctx: &Context, caps: &Caps, table_len: usize, index: usize) -> Result<Slot> {
         let d = &ctx.device;
         let mib = |b: u64| b as f64 / (1 << 20) as f64;
-        ctx.scoped(&format!("allocating GPU slot {index} ({:.1} MiB of samples)", mib(caps.bytes)), || {
-            use wgpu::BufferUsages as U;
-            let buf = |name: &str, size: u64, usage: U, mapped: bool| {
-                d.create_buffer(&wgpu::BufferDescriptor {
-                    label: Some(&format!("slot {index} {name}")),
-                    size: size.max(16).next_multiple_of(16),
-                    usage,
-                    mapped_at_creation: mapped,
-                })
-            };
-            let storage = U::STORAGE | U::COPY_DST;
-            let (_, _, readback_len) = caps.readback_offsets();
-            let params = buf("params", std::mem::size_of::<Params>() as u64, U::UNIFORM | U::COPY_DST, false);
-            let staging = buf("staging", caps.bytes, U::MAP_WRITE | U::COPY_SRC, true);
-            let samples = buf("samples", caps.bytes, storage, false);
-            let wrap_local = buf("wrap_local", caps.bytes, storage, false);
-            let block_wraps = buf("block_wraps", (caps.blocks * 4) as u64, storage, false);
-            let wrap_prefix = buf("wrap_prefix", (caps.blocks * 4) as u64, storage, false);
-            let block_invalid = buf("block_invalid", (caps.blocks * 4) as u64, storage | U::COPY_SRC, false);
-            let trig = buf("trig", (table_len * 8) as u64, storage, false);
-            let items = buf("items", (caps.items * std::mem::size_of::<Item>()) as u64, storage, false);
-            let partials = buf(
-                "partials",
-                (caps.items * std::mem::size_of::<Partial>()) as u64,
-                storage | U::COPY_SRC,
-                false,
-            );
-            let pick_pos = buf("pick_pos", (caps.picks * 4) as u64, storage, false);
-            let pick_out = buf("pick_out", (caps.picks * 4) as u64, storage | U::COPY_SRC, false);
-            let readback = buf("readback", readback_len, U::MAP_READ | U::COPY_DST, false);
-            fn entry(binding: u32, b: &wgpu::Buffer) -> wgpu::BindGroupEntry<'_> {
-                wgpu::BindGroupEntry {
-                    binding,
-                    resource: b.as_entire_binding(),
+        ctx.scoped(
+            &format!(
+                "allocating GPU slot {index} ({:.1} MiB of samples)",
+                mib(caps.bytes)
+            ),
+            || {
+                use wgpu::BufferUsages as U;
+                let buf = |name: &str, size: u64, usage: U, mapped: bool| {
+                    d.create_buffer(&wgpu::BufferDescriptor {
+                        label: Some(&format!("slot {index} {name}")),
+                        size: size.max(16).next_multiple_of(16),
+                        usage,
+                        mapped_at_creation: mapped,
+                    })
+                };
+                let storage = U::STORAGE | U::COPY_DST;
+                let (_, _, readback_len) = caps.readback_offsets();
+                let params = buf(
+                    "params",
+                    std::mem::size_of::<Params>() as u64,
+                    U::UNIFORM | U::COPY_DST,
+                    false,
+                );
+                let staging = buf("staging", caps.bytes, U::MAP_WRITE | U::COPY_SRC, true);
+                let samples = buf("samples", caps.bytes, storage, false);
+                let wrap_local = buf("wrap_local", caps.bytes, storage, false);
+                let block_wraps = buf("block_wraps", (caps.blocks * 4) as u64, storage, false);
+                let wrap_prefix = buf("wrap_prefix", (caps.blocks * 4) as u64, storage, false);
+                let block_invalid = buf(
+                    "block_invalid",
+                    (caps.blocks * 4) as u64,
+                    storage | U::COPY_SRC,
+                    false,
+                );
+                let trig = buf("trig", (table_len * 8) as u64, storage, false);
+                let items = buf(
+                    "items",
+                    (caps.items * std::mem::size_of::<Item>()) as u64,
+                    storage,
+                    false,
+                );
+                let partials = buf(
+                    "partials",
+                    (caps.items * std::mem::size_of::<Partial>()) as u64,
+                    storage | U::COPY_SRC,
+                    false,
+                );
+                let pick_pos = buf("pick_pos", (caps.picks * 4) as u64, storage, false);
+                let pick_out = buf(
+                    "pick_out",
+                    (caps.picks * 4) as u64,
+                    storage | U::COPY_SRC,
+                    false,
+                );
+                let readback = buf("readback", readback_len, U::MAP_READ | U::COPY_DST, false);
+                fn entry(binding: u32, b: &wgpu::Buffer) -> wgpu::BindGroupEntry<'_> {
+                    wgpu::BindGroupEntry {
+                        binding,
+                        resource: b.as_entire_binding(),
+                    }
                 }
-            }
-            let prep_bg = d.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some(&format!("slot {index} prep")),
-                layout: &ctx.prep_layout,
-                entries: &[
-                    entry(0, &params),
-                    entry(1, &samples),
-                    entry(2, &wrap_local),
-                    entry(3, &block_wraps),
-                    entry(4, &block_invalid),
-                    entry(5, &wrap_prefix),
-                ],
-            });
-            let reduce_bg = d.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some(&format!("slot {index} reduce")),
-                layout: &ctx.reduce_layout,
-                entries: &[
-                    entry(0, &params),
-                    entry(1, &samples),
-                    entry(2, &wrap_local),
-                    entry(3, &wrap_prefix),
-                    entry(4, &trig),
-                    entry(5, &items),
-                    entry(6, &partials),
-                ],
-            });
-            let picks_bg = d.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some(&format!("slot {index} picks")),
-                layout: &ctx.picks_layout,
-                entries: &[
-                    entry(0, &params),
-                    entry(1, &samples),
-                    entry(2, &wrap_local),
-                    entry(3, &wrap_prefix),
-                    entry(7, &pick_pos),
-                    entry(8, &pick_out),
-                ],
-            });
-            Slot {
-                params,
-                staging,
-                samples,
-                wrap_local,
-                block_wraps,
-                wrap_prefix,
-                block_invalid,
-                trig,
-                items,
-                partials,
-                pick_pos,
-                pick_out,
-                readback,
-                prep_bg,
-                reduce_bg,
-                picks_bg,
-                staging_pending: None,
-                table_of: None,
-            }
-        })
+                let prep_bg = d.create_bind_group(&wgpu::BindGroupDescriptor {
+                    label: Some(&format!("slot {index} prep")),
+                    layout: &ctx.prep_layout,
+                    entries: &[
+                        entry(0, &params),
+                        entry(1, &samples),
+                        entry(2, &wrap_local),
+                        entry(3, &block_wraps),
+                        entry(4, &block_invalid),
+                        entry(5, &wrap_prefix),
+                    ],
+                });
+                let reduce_bg = d.create_bind_group(&wgpu::BindGroupDescriptor {
+                    label: Some(&format!("slot {index} reduce")),
+                    layout: &ctx.reduce_layout,
+                    entries: &[
+                        entry(0, &params),
+                        entry(1, &samples),
+                        entry(2, &wrap_local),
+                        entry(3, &wrap_prefix),
+                        entry(4, &trig),
+                        entry(5, &items),
+                        entry(6, &partials),
+                    ],
+                });
+                let picks_bg = d.create_bind_group(&wgpu::BindGroupDescriptor {
+                    label: Some(&format!("slot {index} picks")),
+                    layout: &ctx.picks_layout,
+                    entries: &[
+                        entry(0, &params),
+                        entry(1, &samples),
+                        entry(2, &wrap_local),
+                        entry(3, &wrap_prefix),
+                        entry(7, &pick_pos),
+                        entry(8, &pick_out),
+                    ],
+                });
+                Slot {
+                    params,
+                    staging,
+                    samples,
+                    wrap_local,
+                    block_wraps,
+                    wrap_prefix,
+                    block_invalid,
+                    trig,
+                    items,
+                    partials,
+                    pick_pos,
+                    pick_out,
+                    readback,
+                    prep_bg,
+                    reduce_bg,
+                    picks_bg,
+                    staging_pending: None,
+                    table_of: None,
+                }
+            },
+        )
     }
 
     /// The storage buffers a poisoned run fills with NaN before each chunk.
@@ -243,13 +271,23 @@ impl Slot {
 }
 
 /// Waits for a map requested after `submission`.
-fn await_map(ctx: &Context, flag: &MapFlag, submission: wgpu::SubmissionIndex, what: &str) -> Result<()> {
+fn await_map(
+    ctx: &Context,
+    flag: &MapFlag,
+    submission: wgpu::SubmissionIndex,
+    what: &str,
+) -> Result<()> {
     ctx.wait(submission)?;
     for _ in 0..1000 {
-        let state = flag.lock().map_err(|_| Error::Gpu("map state poisoned".into()))?.take();
+        let state = flag
+            .lock()
+            .map_err(|_| Error::Gpu("map state poisoned".into()))?
+            .take();
         match state {
             Some(Ok(())) => return Ok(()),
-            Some(Err(e)) => return Err(Error::Gpu(format!("mapping the {what} buffer failed: {e}"))),
+            Some(Err(e)) => {
+                return Err(Error::Gpu(format!("mapping the {what} buffer failed: {e}")));
+            }
             None => {
                 ctx.device
                     .poll(wgpu::PollType::wait_indefinitely())
@@ -341,7 +379,8 @@ fn params(ctx: &Context, job: &Job<'_, '_>, chunk: &Chunk) -> Params {
         wrap: u32::from(period.is_some()),
         half_whole: plan.half.whole as u32,
         full_whole: plan.full.whole as u32,
-        frac_mask: u32::from(plan.half.is_fractional()) | (u32::from(plan.full.is_fractional()) << 1),
+        frac_mask: u32::from(plan.half.is_fractional())
+            | (u32::from(plan.full.is_fractional()) << 1),
         n_items: chunk.items.len() as u32,
         n_picks: chunk.picks.len() as u32,
         groups_x: ctx.groups_x(),
@@ -363,7 +402,11 @@ pub(crate) fn run(
     progress: &Progress,
 ) -> Result<RunOutput> {
     if channels.len() != plans.len() {
-        return Err(Error::Gpu(format!("{} channels but {} plans", channels.len(), plans.len())));
+        return Err(Error::Gpu(format!(
+            "{} channels but {} plans",
+            channels.len(),
+            plans.len()
+        )));
     }
     let caps = Caps::new(ctx, options);
     let mut jobs = Vec::with_capacity(channels.len());
@@ -395,7 +438,10 @@ pub(crate) fn run(
         )));
     }
 
-    let mut guard = ctx.slots.lock().map_err(|_| Error::Gpu("GPU slots poisoned".into()))?;
+    let mut guard = ctx
+        .slots
+        .lock()
+        .map_err(|_| Error::Gpu("GPU slots poisoned".into()))?;
     let rebuild = match guard.as_ref() {
         Some(s) => s.caps != caps || s.table_len < table_len,
         None => true,
@@ -415,7 +461,12 @@ pub(crate) fn run(
         .flat_map(|(j, job)| (0..job.chunks.len()).map(move |c| (j, c)))
         .collect();
     let poison = if options.poison {
-        let largest = slots.slot[0].storage_buffers().iter().map(|b| b.size()).max().unwrap_or(0);
+        let largest = slots.slot[0]
+            .storage_buffers()
+            .iter()
+            .map(|b| b.size())
+            .max()
+            .unwrap_or(0);
         vec![0xFFu8; largest as usize]
     } else {
         Vec::new()
@@ -483,7 +534,11 @@ pub(crate) fn run(
             q.write_buffer(&slot.trig, 0, bytemuck::cast_slice(&job.table.trig));
             slot.table_of = Some(j);
         }
-        q.write_buffer(&slot.params, 0, bytemuck::bytes_of(&params(ctx, job, chunk)));
+        q.write_buffer(
+            &slot.params,
+            0,
+            bytemuck::bytes_of(&params(ctx, job, chunk)),
+        );
         if !chunk.items.is_empty() {
             q.write_buffer(&slot.items, 0, bytemuck::cast_slice(&chunk.items));
         }
@@ -491,9 +546,11 @@ pub(crate) fn run(
             q.write_buffer(&slot.pick_pos, 0, bytemuck::cast_slice(&chunk.picks));
         }
 
-        let mut encoder = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
-            label: Some("spinoff chunk"),
-        });
+        let mut encoder = ctx
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("spinoff chunk"),
+            });
         if mode != Mode::KernelOnly {
             encoder.copy_buffer_to_buffer(&slot.staging, 0, &slot.samples, 0, data_bytes);
         }
@@ -532,7 +589,13 @@ pub(crate) fn run(
                 encoder.copy_buffer_to_buffer(&slot.partials, 0, &slot.readback, 0, partial_bytes);
             }
             if !chunk.picks.is_empty() {
-                encoder.copy_buffer_to_buffer(&slot.pick_out, 0, &slot.readback, picks_off, (chunk.picks.len() * 4) as u64);
+                encoder.copy_buffer_to_buffer(
+                    &slot.pick_out,
+                    0,
+                    &slot.readback,
+                    picks_off,
+                    (chunk.picks.len() * 4) as u64,
+                );
             }
             if job.format != Format::Df {
                 encoder.copy_buffer_to_buffer(
@@ -546,7 +609,10 @@ pub(crate) fn run(
         }
         let submission = q.submit([encoder.finish()]);
         if mode != Mode::KernelOnly {
-            slot.staging_pending = Some((request_map(&slot.staging, wgpu::MapMode::Write), submission.clone()));
+            slot.staging_pending = Some((
+                request_map(&slot.staging, wgpu::MapMode::Write),
+                submission.clone(),
+            ));
         }
         if mode != Mode::UploadOnly {
             inflight[s] = Some(InFlight {
@@ -579,7 +645,10 @@ pub(crate) fn run(
     } else {
         Vec::new()
     };
-    Ok(RunOutput { stats, uploaded_bytes })
+    Ok(RunOutput {
+        stats,
+        uploaded_bytes,
+    })
 }
 
 /// Reads back one chunk's results into its job's accumulators.
@@ -613,7 +682,8 @@ fn finish(
         let picks_at = picks_off as usize;
         let picks: &[f32] = bytemuck::cast_slice(&view[picks_at..picks_at + chunk.picks.len() * 4]);
         for (&v, slot) in picks.iter().zip(&chunk.pick_slots) {
-            job.acc[slot.rev as usize].picks[slot.quarter as usize][usize::from(slot.second)] = v as f64;
+            job.acc[slot.rev as usize].picks[slot.quarter as usize][usize::from(slot.second)] =
+                v as f64;
         }
         if job.format != Format::Df {
             let at = blocks_off as usize;
@@ -682,7 +752,9 @@ impl Segments {
         if ia == ib {
             return edge(ia, a, b);
         }
-        edge(ia, a, self.end(ia) - 1) + (self.prefix[ib] - self.prefix[ia + 1]) + edge(ib, self.start[ib], b)
+        edge(ia, a, self.end(ia) - 1)
+            + (self.prefix[ib] - self.prefix[ia + 1])
+            + edge(ib, self.start[ib], b)
     }
 }
 
@@ -704,7 +776,12 @@ fn assemble(job: &Job<'_, '_>) -> Vec<RevStats> {
             for (q, pick) in rev.picks.iter().enumerate() {
                 if let Some(p) = pick {
                     let [a, b] = acc.picks[q];
-                    picks[q] = scale * if p.frac == 0.0 { a } else { a + p.frac * (b - a) };
+                    picks[q] = scale
+                        * if p.frac == 0.0 {
+                            a
+                        } else {
+                            a + p.frac * (b - a)
+                        };
                 }
             }
             RevStats {

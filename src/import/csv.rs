@@ -28,6 +28,17 @@ impl fmt::Display for Delimiter {
     }
 }
 
+impl Delimiter {
+    /// A plain name: `,` `;` `tab` `whitespace` …
+    pub fn name(&self) -> String {
+        match self {
+            Delimiter::Byte(b'\t') => "tab".into(),
+            Delimiter::Byte(b) => (*b as char).to_string(),
+            Delimiter::Whitespace => "whitespace".into(),
+        }
+    }
+}
+
 impl FromStr for Delimiter {
     type Err = String;
 
@@ -167,12 +178,14 @@ fn unquote(field: &[u8]) -> Option<&str> {
     Some(s)
 }
 
-/// Guesses the delimiter from the first lines of a file: the first of tab,
-/// `;`, `,`, `|` that splits every line into the same number (≥ 2) of
-/// fields, else whitespace if that does. `;` is tried before `,` because a
-/// file that separates with `;` usually does so to write decimal commas
-/// (which are then refused with the line named, not misread). `None` when
-/// no candidate is consistent over several fields; every line having one
+/// Guesses the delimiter from the first lines of a file: of tab, `;`, `,`,
+/// `|` and whitespace, the one that gives the most lines the first line's
+/// number of fields (at least 2), provided that is more than half of them
+/// (so one malformed line among the first is reported as such, by number,
+/// rather than as an unknown delimiter); ties go to the earlier candidate.
+/// `;` comes before `,` because a file that separates with `;` usually does
+/// so to write decimal commas (which are then refused with the line named,
+/// not misread). `None` when no candidate qualifies; every line having one
 /// field (one column, no time) gives `,`.
 pub fn sniff(lines: &[&[u8]]) -> Option<Delimiter> {
     let candidates = [b'\t', b';', b',', b'|']
@@ -181,26 +194,32 @@ pub fn sniff(lines: &[&[u8]]) -> Option<Delimiter> {
         .chain([Delimiter::Whitespace]);
     let mut ranges = Vec::new();
     let mut all_single = true;
+    let mut best: Option<(usize, Delimiter)> = None;
     for delim in candidates {
-        let mut count = None;
-        let mut consistent = true;
+        let mut first = None;
+        let mut agree = 0;
         for line in lines {
-            if split(line, delim, &mut ranges).is_err() {
-                consistent = false;
-                break;
-            }
-            let n = ranges.len();
+            let n = match split(line, delim, &mut ranges) {
+                Ok(()) => ranges.len(),
+                Err(_) => usize::MAX,
+            };
             all_single &= n <= 1;
-            if *count.get_or_insert(n) != n {
-                consistent = false;
-                break;
+            if *first.get_or_insert(n) == n {
+                agree += 1;
             }
         }
-        if consistent && count.is_some_and(|n| n >= 2) {
-            return Some(delim);
+        let fields = first.unwrap_or(0);
+        if (2..usize::MAX).contains(&fields)
+            && 2 * agree > lines.len()
+            && best.is_none_or(|(a, _)| agree > a)
+        {
+            best = Some((agree, delim));
         }
     }
-    all_single.then_some(Delimiter::Byte(b','))
+    match best {
+        Some((_, d)) => Some(d),
+        None => all_single.then_some(Delimiter::Byte(b',')),
+    }
 }
 
 #[cfg(test)]
@@ -220,13 +239,27 @@ mod tests {
         let c = Delimiter::Byte(b',');
         assert_eq!(fields("1, 2 ,3", c), ["1", "2", "3"]);
         assert_eq!(fields("a,,b,", c), ["a", "", "b", ""]);
-        assert_eq!(fields(r#""x,y", "say ""hi""" ,z"#, c), ["x,y", r#"say "hi""#, "z"]);
+        assert_eq!(
+            fields(r#""x,y", "say ""hi""" ,z"#, c),
+            ["x,y", r#"say "hi""#, "z"]
+        );
         assert_eq!(fields("", c), [""]);
-        assert_eq!(fields("  1\t2   3 ", Delimiter::Whitespace), ["1", "2", "3"]);
+        assert_eq!(
+            fields("  1\t2   3 ", Delimiter::Whitespace),
+            ["1", "2", "3"]
+        );
         assert_eq!(fields("1\t 2\t3", Delimiter::Byte(b'\t')), ["1", "2", "3"]);
         let mut r = Vec::new();
-        assert!(split(b"\"abc,1", c, &mut r).unwrap_err().contains("unterminated"));
-        assert!(split(b"\"a\"b,1", c, &mut r).unwrap_err().contains("after the closing"));
+        assert!(
+            split(b"\"abc,1", c, &mut r)
+                .unwrap_err()
+                .contains("unterminated")
+        );
+        assert!(
+            split(b"\"a\"b,1", c, &mut r)
+                .unwrap_err()
+                .contains("after the closing")
+        );
     }
 
     #[test]
@@ -248,6 +281,8 @@ mod tests {
         assert_eq!(s(&["  0  1.5", "  1 -2"]), Some(Delimiter::Whitespace));
         assert_eq!(s(&["1.5", "2"]), Some(Delimiter::Byte(b',')));
         assert_eq!(s(&["1,2", "1,2,3"]), None);
+        assert_eq!(s(&["1,2", "3,4", "5", "6,7"]), Some(Delimiter::Byte(b',')));
+        assert_eq!(s(&["1, 2", "3, 4"]), Some(Delimiter::Byte(b',')));
         assert_eq!("\\t".parse(), Ok(Delimiter::Byte(b'\t')));
         assert_eq!(";".parse(), Ok(Delimiter::Byte(b';')));
         assert!("ab".parse::<Delimiter>().is_err());

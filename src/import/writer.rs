@@ -35,7 +35,7 @@ pub fn header_exact(dtype: Dtype, shape: &[usize], len: usize) -> Option<Vec<u8>
         dtype.descr()
     );
     let dict_len = len.checked_sub(10)?;
-    if len % 64 != 0 || dict_len > u16::MAX as usize || dict.len() + 1 > dict_len {
+    if !len.is_multiple_of(64) || dict_len > u16::MAX as usize || dict.len() + 1 > dict_len {
         return None;
     }
     dict.extend(std::iter::repeat_n(' ', dict_len - 1 - dict.len()));
@@ -124,14 +124,14 @@ impl NpyStream {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::npy::{NpyFile, Samples, parse_header};
+    use crate::npy::{NpyFile, Samples, parse_raw_header};
 
     #[test]
     fn the_largest_two_d_shape_fits_and_parses() {
         for shape in [vec![0, 0], vec![usize::MAX, usize::MAX], vec![7]] {
             let h = header_exact(Dtype::F64, &shape, HEADER_LEN).unwrap();
             assert_eq!(h.len(), HEADER_LEN);
-            let parsed = parse_header(Path::new("t"), &h).unwrap();
+            let parsed = parse_raw_header(Path::new("t"), &h).unwrap();
             assert_eq!(parsed.shape, shape);
             assert_eq!(parsed.data_offset, HEADER_LEN);
         }

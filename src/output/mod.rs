@@ -253,6 +253,7 @@ reverse = "rev<&>"
             samples: if complete { 200 } else { 60 },
             complete,
             valid,
+            timing_ok: true,
             earth_corrected: false,
         }
     }
@@ -283,6 +284,7 @@ reverse = "rev<&>"
             revolutions_complete: rows.iter().filter(|r| r.complete).count(),
             revolutions_partial: rows.iter().filter(|r| !r.complete).count(),
             revolutions_invalid: rows.iter().filter(|r| !r.valid).count(),
+            revolutions_timing_flagged: 0,
             tilt_z_urad: Stat::of(good().map(|r| r.tilt_z_urad)),
             tilt_x_urad: Stat::of(good().map(|r| r.tilt_x_urad)),
             tilt_z_uncorrected_urad: Stat::of(good().map(|r| r.tilt_z_uncorrected_urad)),
@@ -331,6 +333,7 @@ reverse = "rev<&>"
             wall_s: 0.75,
             kernel_gb_per_s: 2.5e-6,
             earth_corrected: false,
+            timing: None,
         };
         Results {
             gyro_names,
@@ -392,7 +395,7 @@ reverse = "rev<&>"
         let lines: Vec<&str> = text.lines().collect();
         let header: Vec<&str> = lines[0].split(',').collect();
         assert_eq!(&header[..4], ["gyro", "gyro_name", "revolution", "start_s"]);
-        assert_eq!(header.len(), 19);
+        assert_eq!(header.len(), 20);
         assert_eq!(lines.len() - 1, r.rows.len());
         let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
         for (line, row) in lines[1..].iter().zip(&r.rows) {

@@ -402,7 +402,7 @@ mod tests {
             azimuth_alt_deg: 8.0,
             valid: true,
         });
-        assert_eq!(record_size::<RevolutionRow>(), 4 + 8 + 12 * 8 + 4 + 3);
+        assert_eq!(record_size::<RevolutionRow>(), 4 + 8 + 12 * 8 + 4 + 4);
         assert!(
             npy_descr::<RevolutionRow>()
                 .starts_with("[('gyro', '<u4'), ('revolution', '<i8'), ('start_s', '<f8')")
@@ -417,7 +417,7 @@ mod tests {
         let line = String::from_utf8(out).unwrap();
         assert_eq!(
             line,
-            "1,\"b,\"\"c\"\"\",3,6.0,8.0,10.003,-5.5,12.25,NaN,1e-300,inf,-inf,-0.0,1.5e20,0.1,200,1,0,1\n"
+            "1,\"b,\"\"c\"\"\",3,6.0,8.0,10.003,-5.5,12.25,NaN,1e-300,inf,-inf,-0.0,1.5e20,0.1,200,1,0,1,1\n"
         );
         assert_eq!(
             csv_header::<RevolutionRow>()

@@ -32,7 +32,7 @@
 //! so that `wrap(θ(t+h) − θ(t))` equals the reference's per-sample unwrap.
 
 use super::simd::{Scalar, Simd};
-use super::tables::PhaseTable;
+use super::tables::{PhaseTable, Rotation};
 use crate::plan::{Lag, Plan, Revolution};
 use crate::stats::RevStats;
 
@@ -152,36 +152,36 @@ pub fn sized<T: Copy + Default>(v: &mut Vec<T>, n: usize) -> &mut [T] {
     &mut v[..n]
 }
 
-/// Exact `a − b` as `hi + lo`, wrapped into (−P/2, P/2] when `wrap` is given.
+/// Exact `a − b` as `hi + lo`, wrapped into [−P/2, P/2] when `WRAP`.
+/// (The constants are splatted here; being loop-invariant scalars in
+/// registers, the broadcasts are hoisted out of the loops.)
 #[inline(always)]
-fn two_diff<S: Simd>(s: S, a: S::V, b: S::V, wrap: Option<Wrap32>) -> (S::V, S::V) {
+fn two_diff<S: Simd, const WRAP: bool>(s: S, a: S::V, b: S::V, w: Wrap32) -> (S::V, S::V) {
     let d = s.sub(a, b);
     let ap = s.add(d, b);
     let bp = s.sub(d, ap);
     let r = s.sub(s.sub(a, ap), s.add(b, bp));
-    match wrap {
-        None => (d, r),
-        Some(w) => {
-            let magic = s.splat(ROUND_MAGIC);
-            let k = s.sub(s.mul_add(d, s.splat(w.inv), magic), magic);
-            // k ∈ {−1, 0, 1}: k·P_hi is exact, and so is the difference
-            // (Sterbenz), fused or not.
-            (s.mul_add(k, s.splat(w.neg_hi), d), s.mul_add(k, s.splat(w.neg_lo), r))
-        }
+    if WRAP {
+        let magic = s.splat(ROUND_MAGIC);
+        let k = s.sub(s.mul_add(d, s.splat(w.inv), magic), magic);
+        // k ∈ {−1, 0, 1}: k·P_hi is exact, and so is the difference
+        // (Sterbenz), fused or not.
+        (s.mul_add(k, s.splat(w.neg_hi), d), s.mul_add(k, s.splat(w.neg_lo), r))
+    } else {
+        (d, r)
     }
 }
 
 /// `wrap(a − b)` rounded once (the per-sample steps of the interpolation).
 #[inline(always)]
-fn step<S: Simd>(s: S, a: S::V, b: S::V, wrap: Option<Wrap32>) -> S::V {
+fn step<S: Simd, const WRAP: bool>(s: S, a: S::V, b: S::V, w: Wrap32) -> S::V {
     let d = s.sub(a, b);
-    match wrap {
-        None => d,
-        Some(w) => {
-            let magic = s.splat(ROUND_MAGIC);
-            let k = s.sub(s.mul_add(d, s.splat(w.inv), magic), magic);
-            s.mul_add(k, s.splat(w.neg_lo), s.mul_add(k, s.splat(w.neg_hi), d))
-        }
+    if WRAP {
+        let magic = s.splat(ROUND_MAGIC);
+        let k = s.sub(s.mul_add(d, s.splat(w.inv), magic), magic);
+        s.mul_add(k, s.splat(w.neg_lo), s.mul_add(k, s.splat(w.neg_hi), d))
+    } else {
+        d
     }
 }
 
@@ -244,48 +244,138 @@ pub fn all_finite<S: Simd>(s: S, x: &[f32]) -> bool {
 /// of `x` (x[0] is the first sample of the span's footprint).
 #[inline(always)]
 fn differences<S: Simd>(s: S, k: &Angle32, x: &[f32], count: usize, b: &mut Buffers) {
-    let (w1, w2, wrap) = (k.w1, k.w2, k.wrap);
+    match k.wrap {
+        Some(_) => differences_for::<S, true>(s, k, x, count, b),
+        None => differences_for::<S, false>(s, k, x, count, b),
+    }
+}
+
+/// Raw pointers of one span's stage-1 loop (bounds checked once, before the loop).
+#[derive(Clone, Copy)]
+struct Ptrs {
+    x: *const f32,
+    steps: *mut f32,
+    d1h: *mut f32,
+    d1l: *mut f32,
+    d2h: *mut f32,
+    d2l: *mut f32,
+}
+
+/// Even lags, one vector at window start `i`: D1 = exact wrap(x[i+h] − x[i]).
+///
+/// # Safety
+/// `x[i .. i + h + LANES]` readable and `d1h/d1l[i .. i + LANES]` writable (see the caller).
+#[inline(always)]
+unsafe fn even_body<S: Simd, const WRAP: bool>(s: S, p: Ptrs, w1: usize, w: Wrap32, i: usize) {
+    // SAFETY: forwarded from the caller's contract.
+    unsafe {
+        let (hi, lo) = two_diff::<S, WRAP>(s, s.load_ptr(p.x.add(i + w1)), s.load_ptr(p.x.add(i)), w);
+        s.store_ptr(p.d1h.add(i), hi);
+        s.store_ptr(p.d1l.add(i), lo);
+    }
+}
+
+/// One vector of per-sample steps at `i`.
+///
+/// # Safety
+/// `x[i .. i + 1 + LANES]` readable, `steps[i .. i + LANES]` writable.
+#[inline(always)]
+unsafe fn step_body<S: Simd, const WRAP: bool>(s: S, p: Ptrs, w: Wrap32, i: usize) {
+    // SAFETY: forwarded from the caller's contract.
+    unsafe {
+        let v = step::<S, WRAP>(s, s.load_ptr(p.x.add(i + 1)), s.load_ptr(p.x.add(i)), w);
+        s.store_ptr(p.steps.add(i), v);
+    }
+}
+
+/// Fractional lags, one vector at window start `i`.
+///
+/// # Safety
+/// `x[i .. i + 2h_whole + LANES]` and `steps[i + h_whole − 1 .. i + reach − 1 + LANES]`
+/// readable, the four D arrays writable at `i .. i + LANES`.
+#[inline(always)]
+unsafe fn frac_body<S: Simd, const WRAP: bool, const FULL_FRAC: bool>(
+    s: S,
+    p: Ptrs,
+    k: &Angle32,
+    w: Wrap32,
+    i: usize,
+) {
+    let (w1, w2) = (k.w1, k.w2);
+    let interp = |c: [f32; 3], j: usize| {
+        // SAFETY: j − 1 .. j + 1 + LANES lie in the readable steps (contract).
+        unsafe {
+            let st = p.steps.cast_const();
+            let v = s.mul(s.splat(c[0]), s.load_ptr(st.add(j - 1)));
+            let v = s.mul_add(s.splat(c[1]), s.load_ptr(st.add(j)), v);
+            s.mul_add(s.splat(c[2]), s.load_ptr(st.add(j + 1)), v)
+        }
+    };
+    // SAFETY: forwarded from the caller's contract.
+    unsafe {
+        let (x0, x1, x2) = (s.load_ptr(p.x.add(i)), s.load_ptr(p.x.add(i + w1)), s.load_ptr(p.x.add(i + w2)));
+        let (ah, al) = two_diff::<S, WRAP>(s, x1, x0, w);
+        let (bh, bl) = two_diff::<S, WRAP>(s, x2, x1, w);
+        let u1 = interp(k.i1, i + w1);
+        let bl = if FULL_FRAC { s.add(bl, interp(k.i2, i + w2)) } else { bl };
+        s.store_ptr(p.d1h.add(i), ah);
+        s.store_ptr(p.d1l.add(i), s.add(al, u1));
+        s.store_ptr(p.d2h.add(i), bh);
+        s.store_ptr(p.d2l.add(i), s.sub(bl, u1));
+    }
+}
+
+#[inline(always)]
+fn differences_for<S: Simd, const WRAP: bool>(s: S, k: &Angle32, x: &[f32], count: usize, b: &mut Buffers) {
+    let (w1, w2) = (k.w1, k.w2);
+    let w = k.wrap.unwrap_or(Wrap32 {
+        inv: 0.0,
+        neg_hi: 0.0,
+        neg_lo: 0.0,
+    });
+    let mut p = Ptrs {
+        x: x.as_ptr(),
+        steps: std::ptr::null_mut(),
+        d1h: std::ptr::null_mut(),
+        d1l: std::ptr::null_mut(),
+        d2h: std::ptr::null_mut(),
+        d2l: std::ptr::null_mut(),
+    };
     match k.mode {
         LagMode::Even => {
             // D1 for count + h starts: D2[i] is D1[i + h].
             let n = count + w1;
-            let d1h = sized(&mut b.d1h, n);
-            let d1l = sized(&mut b.d1l, n);
-            for_each_vector!(s, n, |l, i| {
-                let (hi, lo) = two_diff(l, l.load(&x[i + w1..]), l.load(&x[i..]), wrap);
-                l.store(&mut d1h[i..], hi);
-                l.store(&mut d1l[i..], lo);
-            });
+            // The loads reach x[n − 1 + h] = x[count − 1 + 2h]: inside x.
+            assert!(n + w1 <= x.len());
+            p.d1h = sized(&mut b.d1h, n).as_mut_ptr();
+            p.d1l = sized(&mut b.d1l, n).as_mut_ptr();
+            // SAFETY: `for_each_vector` keeps i + LANES ≤ n: the loads end at
+            // n − 1 + h < x.len() (asserted), the stores inside d1h[..n] and
+            // d1l[..n] (sized above, borrowed by nothing else).
+            for_each_vector!(s, n, |l, i| unsafe { even_body::<_, WRAP>(l, p, w1, w, i) });
         }
         LagMode::HalfFrac | LagMode::BothFrac => {
-            let full_frac = k.mode == LagMode::BothFrac;
             let nsteps = x.len() - 1;
-            let steps = sized(&mut b.steps, nsteps);
-            for_each_vector!(s, nsteps, |l, i| {
-                l.store(&mut steps[i..], step(l, l.load(&x[i + 1..]), l.load(&x[i..]), wrap))
-            });
-            let steps = &*steps;
-            let d1h = sized(&mut b.d1h, count);
-            let d1l = sized(&mut b.d1l, count);
-            let d2h = sized(&mut b.d2h, count);
-            let d2l = sized(&mut b.d2l, count);
-            let (i1, i2) = (k.i1, k.i2);
-            for_each_vector!(s, count, |l, i| {
-                let interp = |c: [f32; 3], j: usize| {
-                    let v = l.mul(l.splat(c[0]), l.load(&steps[j - 1..]));
-                    let v = l.mul_add(l.splat(c[1]), l.load(&steps[j..]), v);
-                    l.mul_add(l.splat(c[2]), l.load(&steps[j + 1..]), v)
-                };
-                let (x0, x1, x2) = (l.load(&x[i..]), l.load(&x[i + w1..]), l.load(&x[i + w2..]));
-                let (ah, al) = two_diff(l, x1, x0, wrap);
-                let (bh, bl) = two_diff(l, x2, x1, wrap);
-                let u1 = interp(i1, i + w1);
-                let bl = if full_frac { l.add(bl, interp(i2, i + w2)) } else { bl };
-                l.store(&mut d1h[i..], ah);
-                l.store(&mut d1l[i..], l.add(al, u1));
-                l.store(&mut d2h[i..], bh);
-                l.store(&mut d2l[i..], l.sub(bl, u1));
-            });
+            p.steps = sized(&mut b.steps, nsteps).as_mut_ptr();
+            // SAFETY: i + LANES ≤ nsteps: loads end at x[nsteps] (the last
+            // sample), stores inside steps[..nsteps] (sized above).
+            for_each_vector!(s, nsteps, |l, i| unsafe { step_body::<_, WRAP>(l, p, w, i) });
+            // The window starts read x up to i + 2h_whole (+ the steps up to
+            // i + reach − 1 when 2h is fractional): inside x when i < count.
+            assert!(count + k.reach <= x.len() && w2 > w1 && (k.mode == LagMode::HalfFrac || k.reach == w2 + 2));
+            p.d1h = sized(&mut b.d1h, count).as_mut_ptr();
+            p.d1l = sized(&mut b.d1l, count).as_mut_ptr();
+            p.d2h = sized(&mut b.d2h, count).as_mut_ptr();
+            p.d2l = sized(&mut b.d2l, count).as_mut_ptr();
+            // SAFETY: i + LANES ≤ count: x reads end at count − 1 + 2h_whole <
+            // x.len(); step reads at count + h_whole ≤ nsteps − 1 (HalfFrac: 2h
+            // whole ≥ h_whole + 2) or count + 2h_whole ≤ nsteps − 1 (BothFrac:
+            // reach = 2h_whole + 2); stores inside the four arrays, sized to count.
+            if k.mode == LagMode::BothFrac {
+                for_each_vector!(s, count, |l, i| unsafe { frac_body::<_, WRAP, true>(l, p, k, w, i) });
+            } else {
+                for_each_vector!(s, count, |l, i| unsafe { frac_body::<_, WRAP, false>(l, p, k, w, i) });
+            }
         }
     }
 }
@@ -333,40 +423,63 @@ impl<'a> View<'a> {
     }
 }
 
-/// One vector of the reduction: `acc += [y₄·c, y₄·s, y₄², D1 + D2]`.
+/// One vector of the reduction at `j`: `acc += [y₄·c, y₄·s, y₄², D1 + D2]`.
+///
+/// # Safety
+/// The four arrays of `v` and the tables readable at `j .. j + LANES`.
 #[inline(always)]
-fn accumulate<S: Simd>(s: S, acc: &mut [S::V; 4], v: &View<'_>, c: &[f32], sn: &[f32], j: usize) {
-    let (h1, h2) = (s.load(&v.d1h[j..]), s.load(&v.d2h[j..]));
-    let (l1, l2) = (s.load(&v.d1l[j..]), s.load(&v.d2l[j..]));
-    let y = s.add(s.sub(h2, h1), s.sub(l2, l1));
-    acc[0] = s.mul_add(y, s.load(&c[j..]), acc[0]);
-    acc[1] = s.mul_add(y, s.load(&sn[j..]), acc[1]);
-    acc[2] = s.mul_add(y, y, acc[2]);
-    // The low parts matter here: without them a tilt-dominated D would
-    // leave 2⁻²⁴·|D| per term in a sum that should nearly cancel.
-    acc[3] = s.add(acc[3], s.add(s.add(h1, h2), s.add(l1, l2)));
+unsafe fn accumulate<S: Simd>(s: S, acc: &mut [S::V; 4], v: &View<'_>, c: *const f32, sn: *const f32, j: usize) {
+    // SAFETY: forwarded from the caller's contract.
+    unsafe {
+        let (h1, h2) = (s.load_ptr(v.d1h.as_ptr().add(j)), s.load_ptr(v.d2h.as_ptr().add(j)));
+        let (l1, l2) = (s.load_ptr(v.d1l.as_ptr().add(j)), s.load_ptr(v.d2l.as_ptr().add(j)));
+        let y = s.add(s.sub(h2, h1), s.sub(l2, l1));
+        acc[0] = s.mul_add(y, s.load_ptr(c.add(j)), acc[0]);
+        acc[1] = s.mul_add(y, s.load_ptr(sn.add(j)), acc[1]);
+        acc[2] = s.mul_add(y, y, acc[2]);
+        // The low parts matter here: without them a tilt-dominated D would
+        // leave 2⁻²⁴·|D| per term in a sum that should nearly cancel.
+        acc[3] = s.add(acc[3], s.add(s.add(h1, h2), s.add(l1, l2)));
+    }
 }
 
 /// Stage 2: the sums of `len` window starts from `v`, weighted by the tables from j = 0.
 #[inline(always)]
 fn revolution_sums<S: Simd>(s: S, v: &View<'_>, c: &[f32], sn: &[f32], len: usize) -> [f64; 4] {
+    assert!(
+        len <= v.d1h.len().min(v.d1l.len()).min(v.d2h.len()).min(v.d2l.len()) && len <= c.len().min(sn.len())
+    );
+    let (cp, sp) = (c.as_ptr(), sn.as_ptr());
     let mut out = [0.0f64; 4];
     let mut j = 0;
     let body_end = len - len % S::LANES;
     while j < body_end {
         let block_end = (j + BLOCK).min(body_end);
-        let mut acc = [s.splat(0.0); 4];
-        while j < block_end {
-            accumulate(s, &mut acc, v, c, sn, j);
+        // Two accumulator sets: twice the independent FMA chains.
+        let mut a = [s.splat(0.0); 4];
+        let mut b = [s.splat(0.0); 4];
+        while j + 2 * S::LANES <= block_end {
+            // SAFETY: j + 2·LANES ≤ len ≤ every array's length (asserted).
+            unsafe {
+                accumulate(s, &mut a, v, cp, sp, j);
+                accumulate(s, &mut b, v, cp, sp, j + S::LANES);
+            }
+            j += 2 * S::LANES;
+        }
+        if j < block_end {
+            // SAFETY: j + LANES ≤ block_end ≤ len (blocks hold whole vectors).
+            unsafe { accumulate(s, &mut a, v, cp, sp, j) };
             j += S::LANES;
         }
-        for (o, r) in out.iter_mut().zip(s.reduce4(acc)) {
+        let sum = [s.add(a[0], b[0]), s.add(a[1], b[1]), s.add(a[2], b[2]), s.add(a[3], b[3])];
+        for (o, r) in out.iter_mut().zip(s.reduce4(sum)) {
             *o += r;
         }
     }
     let mut acc = [0.0f32; 4];
     while j < len {
-        accumulate(Scalar, &mut acc, v, c, sn, j);
+        // SAFETY: j < len ≤ every array's length (asserted).
+        unsafe { accumulate(Scalar, &mut acc, v, cp, sp, j) };
         j += 1;
     }
     for (o, r) in out.iter_mut().zip(acc) {
@@ -392,10 +505,11 @@ pub fn span<S: Simd>(
     differences(s, k, x, count, b);
     let finite = all_finite(s, x);
     let view = View::new(k, b);
+    let mut rotation = Rotation::default();
     for rev in revs {
         let o = rev.start - base;
         let sums = revolution_sums(s, &view.at(o), &table.cos32, &table.sin32, rev.end - rev.start);
-        let mut st = table.finish(rev, sums, k.scale);
+        let mut st = table.finish(rev, sums, k.scale, &mut rotation);
         let q = 0.25 * k.scale;
         for (pick, p) in st.picks.iter_mut().zip(&rev.picks) {
             if let Some(p) = p {

@@ -200,10 +200,14 @@ pub(crate) enum Task {
 }
 
 impl Task {
+    /// Window starts the task covers (approximately: for progress only).
     fn window_starts(&self, jobs: &[Job<'_>]) -> u64 {
-        let count = |g: usize, r: &Range<usize>| {
-            let revs = &jobs[g].plan.revolutions[r.clone()];
-            revs.iter().map(|v| (v.end - v.start) as u64).sum::<u64>()
+        let count = |g: usize, r: &Range<usize>| match (r.clone().next(), r.clone().last()) {
+            (Some(a), Some(b)) => {
+                let revs = &jobs[g].plan.revolutions;
+                (revs[b].end - revs[a].start) as u64
+            }
+            _ => 0,
         };
         match self {
             Task::Single { gyro, revs } => count(*gyro, revs),
@@ -261,11 +265,10 @@ fn tasks(jobs: &[Job<'_>]) -> Vec<Task> {
             let revs = &jobs[g].plan.revolutions;
             let mut r = 0;
             while r < revs.len() {
+                // Revolutions are in order: binary search, so that cutting
+                // the tasks does not read the whole plan.
                 let first = revs[r].start;
-                let mut e = r + 1;
-                while e < revs.len() && revs[e].end - first <= TASK_STARTS {
-                    e += 1;
-                }
+                let e = (r + 1).max(r + revs[r..].partition_point(|v| v.end - first <= TASK_STARTS));
                 out.push(Task::Single { gyro: g, revs: r..e });
                 r = e;
             }
@@ -286,12 +289,16 @@ fn spans(plan: &Plan, revs: Range<usize>) -> impl Iterator<Item = (Range<usize>,
             return None;
         }
         let first = all[r].start;
+        // A linear scan: these revolutions are read next anyway.
         let mut e = r + 1;
         while e < revs.end && all[e].end - first <= SPAN_STARTS {
             e += 1;
         }
-        let lo = all[r..e].iter().map(|v| v.footprint.0).min().unwrap_or(0);
-        let hi = all[r..e].iter().map(|v| v.footprint.1).max().unwrap_or(0);
+        // Footprints grow with the revolution index (each starts at most one
+        // sample before its first window start and ends at most `reach`
+        // after its last), so the first and last bound the span.
+        let (lo, hi) = (all[r].footprint.0, all[e - 1].footprint.1);
+        debug_assert!(all[r..e].iter().all(|v| v.footprint.0 >= lo && v.footprint.1 <= hi));
         let span = (r..e, (lo, hi));
         r = e;
         Some(span)
@@ -338,8 +345,8 @@ fn run_task<S: Simd>(s: S, jobs: &[Job<'_>], task: &Task, sc: &mut Scratch) -> T
             for (g, r) in gyros.clone().zip(revs) {
                 if let (Some(a), Some(b)) = (r.clone().next(), r.clone().last()) {
                     let all = &jobs[g].plan.revolutions;
-                    rows_lo = rows_lo.min(all[a..=b].iter().map(|v| v.footprint.0).min().unwrap_or(usize::MAX));
-                    rows_hi = rows_hi.max(all[a..=b].iter().map(|v| v.footprint.1).max().unwrap_or(0));
+                    rows_lo = rows_lo.min(all[a].footprint.0);
+                    rows_hi = rows_hi.max(all[b].footprint.1);
                 }
             }
             let n = rows_hi + 1 - rows_lo;
@@ -431,14 +438,16 @@ impl Backend for CpuBackend {
             .collect::<Result<Vec<_>>>()?;
         let tasks = tasks(&jobs);
         let total: u64 = channels.iter().map(|c| c.bytes()).sum();
-        let starts: u64 = tasks.iter().map(|t| t.window_starts(&jobs)).sum::<u64>().max(1);
+        let shares: Vec<u64> = tasks.iter().map(|t| t.window_starts(&jobs)).collect();
+        let starts: u64 = shares.iter().sum::<u64>().max(1);
         let done = AtomicU64::new(0);
         let path = self.path;
         let parts: Vec<TaskOutput> = tasks
             .par_iter()
-            .map_init(Scratch::new, |sc, task| {
+            .zip(&shares)
+            .map_init(Scratch::new, |sc, (task, &share)| {
                 let out = dispatch::run(path, &jobs, task, sc);
-                let share = task.window_starts(&jobs) * total / starts;
+                let share = share * total / starts;
                 done.fetch_add(share, Ordering::Relaxed);
                 progress.advance(share);
                 out

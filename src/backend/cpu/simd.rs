@@ -24,6 +24,16 @@ pub trait Simd: Copy {
     fn load(self, s: &[f32]) -> Self::V;
     /// Stores into `s[..LANES]` (panics if `s` is shorter).
     fn store(self, s: &mut [f32], v: Self::V);
+    /// Loads `LANES` values from `p`.
+    ///
+    /// # Safety
+    /// `p .. p + LANES` must be readable f32 (any alignment).
+    unsafe fn load_ptr(self, p: *const f32) -> Self::V;
+    /// Stores `LANES` values at `p`.
+    ///
+    /// # Safety
+    /// `p .. p + LANES` must be writable f32 (any alignment) that nothing else borrows.
+    unsafe fn store_ptr(self, p: *mut f32, v: Self::V);
     /// `a + b`.
     fn add(self, a: Self::V, b: Self::V) -> Self::V;
     /// `a − b`.
@@ -56,6 +66,16 @@ impl Simd for Scalar {
     #[inline(always)]
     fn store(self, s: &mut [f32], v: f32) {
         s[0] = v;
+    }
+    #[inline(always)]
+    unsafe fn load_ptr(self, p: *const f32) -> f32 {
+        // SAFETY: the caller guarantees `p` is readable.
+        unsafe { *p }
+    }
+    #[inline(always)]
+    unsafe fn store_ptr(self, p: *mut f32, v: f32) {
+        // SAFETY: the caller guarantees `p` is writable and unaliased.
+        unsafe { *p = v }
     }
     #[inline(always)]
     fn add(self, a: f32, b: f32) -> f32 {
@@ -103,6 +123,16 @@ impl Simd for Portable {
     #[inline(always)]
     fn store(self, s: &mut [f32], v: Self::V) {
         s[..PL].copy_from_slice(&v);
+    }
+    #[inline(always)]
+    unsafe fn load_ptr(self, p: *const f32) -> Self::V {
+        // SAFETY: the caller guarantees `PL` readable f32 at `p`; unaligned read.
+        unsafe { std::ptr::read_unaligned(p.cast::<[f32; PL]>()) }
+    }
+    #[inline(always)]
+    unsafe fn store_ptr(self, p: *mut f32, v: Self::V) {
+        // SAFETY: the caller guarantees `PL` writable, unaliased f32 at `p`.
+        unsafe { std::ptr::write_unaligned(p.cast::<[f32; PL]>(), v) }
     }
     #[inline(always)]
     fn add(self, a: Self::V, b: Self::V) -> Self::V {
@@ -177,6 +207,16 @@ mod x86 {
             unsafe { _mm256_storeu_ps(s.as_mut_ptr(), v) }
         }
         #[inline(always)]
+        unsafe fn load_ptr(self, p: *const f32) -> __m256 {
+            // SAFETY: the caller guarantees 8 readable f32 at `p`; AVX detected (token).
+            unsafe { _mm256_loadu_ps(p) }
+        }
+        #[inline(always)]
+        unsafe fn store_ptr(self, p: *mut f32, v: __m256) {
+            // SAFETY: the caller guarantees 8 writable f32 at `p`; AVX detected (token).
+            unsafe { _mm256_storeu_ps(p, v) }
+        }
+        #[inline(always)]
         fn add(self, a: __m256, b: __m256) -> __m256 {
             // SAFETY: AVX detected (token).
             unsafe { _mm256_add_ps(a, b) }
@@ -247,6 +287,16 @@ mod x86 {
             let s = &mut s[..16];
             // SAFETY: `s` holds 16 writable f32; unaligned store; AVX-512F detected.
             unsafe { _mm512_storeu_ps(s.as_mut_ptr(), v) }
+        }
+        #[inline(always)]
+        unsafe fn load_ptr(self, p: *const f32) -> __m512 {
+            // SAFETY: the caller guarantees 16 readable f32 at `p`; AVX-512F detected (token).
+            unsafe { _mm512_loadu_ps(p) }
+        }
+        #[inline(always)]
+        unsafe fn store_ptr(self, p: *mut f32, v: __m512) {
+            // SAFETY: the caller guarantees 16 writable f32 at `p`; AVX-512F detected (token).
+            unsafe { _mm512_storeu_ps(p, v) }
         }
         #[inline(always)]
         fn add(self, a: __m512, b: __m512) -> __m512 {

@@ -14,6 +14,24 @@
 use crate::plan::{Plan, Revolution};
 use crate::stats::RevStats;
 
+/// The last rotation computed: with a whole number of samples per
+/// revolution every revolution starts at the same phase offset `δ`, so its
+/// `sin_cos` is computed once per span, not once per revolution.
+#[derive(Clone, Copy, Debug)]
+pub struct Rotation {
+    delta: f64,
+    sin_cos: (f64, f64),
+}
+
+impl Default for Rotation {
+    fn default() -> Self {
+        Rotation {
+            delta: f64::NAN,
+            sin_cos: (f64::NAN, f64::NAN),
+        }
+    }
+}
+
 /// Zero padding after the tables, so a vector load never needs a bounds special case.
 const PAD: usize = 16;
 
@@ -79,10 +97,18 @@ impl PhaseTable {
     ///
     /// `k = [Σ y₄·cos a_j, Σ y₄·sin a_j, Σ y₄², Σ (θ(t+2h) − θ(t))]` in the
     /// kernel's unit, where `y₄ = 4·y`; `scale` converts that unit to radians.
-    pub fn finish(&self, rev: &Revolution, k: [f64; 4], scale: f64) -> RevStats {
+    pub fn finish(&self, rev: &Revolution, k: [f64; 4], scale: f64, cache: &mut Rotation) -> RevStats {
         let count = rev.end - rev.start;
         let delta = self.omega_per_sample * (rev.start as f64 - rev.phase_zero);
-        let (sd, cd) = delta.sin_cos();
+        // Revolutions of a whole n share δ up to the rounding of p_k: reuse
+        // within 10⁻¹² rad (an error of 10⁻¹² relative in the sums).
+        if (delta - cache.delta).abs() > 1e-12 || cache.delta.is_nan() {
+            *cache = Rotation {
+                delta,
+                sin_cos: delta.sin_cos(),
+            };
+        }
+        let (sd, cd) = cache.sin_cos;
         let (cc, ss, cs) = (self.prefix_cc[count], self.prefix_ss[count], self.prefix_cs[count]);
         let q = 0.25 * scale;
         RevStats {
@@ -116,7 +142,7 @@ mod tests {
         let plan = Plan::new(&gyro, 100.0, 2000, Quantity::Angle).unwrap();
         let table = PhaseTable::new(&plan);
         for rev in &plan.revolutions {
-            let st = table.finish(rev, [0.0; 4], 1.0);
+            let st = table.finish(rev, [0.0; 4], 1.0, &mut Rotation::default());
             let (mut cc, mut ss, mut cs) = (0.0, 0.0, 0.0);
             for i in rev.start..rev.end {
                 let (s, c) = plan.phase_rad(rev, i).sin_cos();

@@ -17,7 +17,7 @@
 //! A non-finite sample contributes a zero step, as in the reference.
 
 use super::angle32::{LagMode, sized};
-use super::tables::PhaseTable;
+use super::tables::{PhaseTable, Rotation};
 use crate::manifest::Quantity;
 use crate::npy::Samples;
 use crate::plan::{Lag, Plan, Revolution};
@@ -226,6 +226,7 @@ pub fn span(
     };
     let y4 = |i: usize| d2[i] - d1[i];
     let q = 0.25 * scale;
+    let mut rotation = Rotation::default();
     for (rev, &inv) in revs.iter().zip(b.invalid.iter()) {
         let o = rev.start - base;
         let n = rev.end - rev.start;
@@ -251,7 +252,7 @@ pub fn span(
             sums[2] += y * y;
             sums[3] += d1[j] + d2[j];
         }
-        let mut st = table.finish(rev, sums, scale);
+        let mut st = table.finish(rev, sums, scale, &mut rotation);
         for (pick, p) in st.picks.iter_mut().zip(&rev.picks) {
             if let Some(p) = p {
                 let a = q * y4(p.sample - base);

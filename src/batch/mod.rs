@@ -1,0 +1,556 @@
+//! `spinoff batch`: every recording of an archive, safely, resumably, and
+//! spread over cores and machines (DESIGN §6).
+//!
+//! - **Finding**: every folder under ARCHIVE holding a `manifest.toml`
+//!   ([`walk`]); its results go to OUT at the same relative path. Nothing is
+//!   ever written under ARCHIVE (OUT may not lie inside it, nor it inside OUT).
+//! - **Atomic results**: each recording's folder appears only complete
+//!   ([`stage`]); what an interrupted run leaves is hidden and removed when
+//!   that recording is next attempted.
+//! - **Resumable**: a results folder whose `identity.json` matches the
+//!   recording's current [`Identity`] is skipped, so a re-run after a crash
+//!   does only what is missing and a re-run of a finished archive does
+//!   nothing. Results depend only on their inputs and options, never on the
+//!   thread count or on the order recordings ran.
+//! - **Failure isolation**: a recording that fails (any error, a panic
+//!   included) is reported with its path and the reason; the others carry on.
+//!   `OUT/batch.json` records every recording's status.
+//! - **Throughput**: recordings run as tasks in the one rayon pool that the
+//!   backends use inside a recording, at most `jobs` at a time, so the machine
+//!   runs one thread per core however recordings and the work inside them mix.
+//! - **Sharding**: `--shard I/N` takes the recordings [`Shard::contains`];
+//!   `archive.csv` ([`archive_csv`]) is rebuilt from whatever results folders
+//!   OUT holds, so sharded outputs merge by copying folders.
+
+pub mod archive_csv;
+pub mod identity;
+pub mod shard;
+pub mod stage;
+pub mod walk;
+
+use std::collections::HashSet;
+use std::ffi::OsString;
+use std::io::IsTerminal;
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::Instant;
+
+use serde::Serialize;
+
+use crate::backend::Engine;
+use crate::error::{Error, Result};
+use crate::output::OutputOptions;
+use crate::process::process;
+use crate::progress::Progress;
+use crate::recording::Recording;
+
+pub use identity::{Identity, Inputs, ResultOptions};
+pub use shard::Shard;
+use walk::{Found, MANIFEST};
+
+/// What to run.
+#[derive(Clone, Debug)]
+pub struct BatchOptions {
+    /// The archive: a folder searched for `manifest.toml` files. Only read.
+    pub archive: PathBuf,
+    /// Where results go (created), one folder per recording.
+    pub out: PathBuf,
+    /// Which share of the archive to take.
+    pub shard: Shard,
+    /// Recordings in flight at once; 0 = one per thread of the rayon pool.
+    /// At most the pool's thread count (`RAYON_NUM_THREADS`, else the cores).
+    pub jobs: usize,
+    /// Which optional files to write per recording.
+    pub output: OutputOptions,
+    /// Judge input files by a hash of their content, not their modification time.
+    pub rehash: bool,
+    /// No progress bar and no messages on stderr.
+    pub quiet: bool,
+}
+
+/// What happened to a recording.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Status {
+    /// Processed, results written.
+    Done,
+    /// Results present and made from the same inputs and options.
+    Skipped,
+    /// Failed; see the reason. Earlier results, if any, were left in place.
+    Failed,
+}
+
+/// One recording in `batch.json`.
+#[derive(Clone, Debug, Serialize)]
+pub struct RecordingReport {
+    /// Its folder relative to the archive, `/`-separated.
+    pub recording: String,
+    /// Its manifest.
+    pub manifest: PathBuf,
+    /// Its results folder.
+    pub results: PathBuf,
+    /// What happened.
+    pub status: Status,
+    /// Why it failed (the error names the file and the problem).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reason: Option<String>,
+    /// Bytes of its input files (0 when they could not be found).
+    pub bytes: u64,
+    /// Wall time spent on it, s.
+    pub seconds: f64,
+}
+
+/// Recordings and bytes of one status.
+#[derive(Clone, Copy, Debug, Default, Serialize)]
+pub struct Count {
+    /// Recordings.
+    pub recordings: usize,
+    /// Bytes of their input files.
+    pub bytes: u64,
+}
+
+/// Counts per status.
+#[derive(Clone, Copy, Debug, Default, Serialize)]
+pub struct Totals {
+    /// Processed.
+    pub done: Count,
+    /// Already up to date.
+    pub skipped: Count,
+    /// Failed.
+    pub failed: Count,
+}
+
+/// Everything a batch did: `batch.json`.
+#[derive(Clone, Debug, Serialize)]
+pub struct BatchReport {
+    /// spinoff's version.
+    pub spinoff_version: &'static str,
+    /// The archive (resolved).
+    pub archive: PathBuf,
+    /// The output folder (resolved).
+    pub out: PathBuf,
+    /// The share taken.
+    pub shard: Shard,
+    /// Recordings (and unreadable folders) in the whole archive.
+    pub archive_recordings: usize,
+    /// The options that decide the results' bytes.
+    pub options: ResultOptions,
+    /// Why that backend.
+    pub backend_selection: String,
+    /// Whether inputs were judged by content hash.
+    pub rehash: bool,
+    /// Recordings in flight at once.
+    pub jobs: usize,
+    /// Threads of the rayon pool.
+    pub threads: usize,
+    /// Wall time, s.
+    pub wall_s: f64,
+    /// Counts per status.
+    pub totals: Totals,
+    /// Per recording of this shard, in path order.
+    pub recordings: Vec<RecordingReport>,
+    /// Where this report was written.
+    pub report_path: PathBuf,
+    /// Where `archive.csv` was written (unsharded runs only).
+    pub archive_csv: Option<PathBuf>,
+}
+
+impl BatchReport {
+    /// Whether any recording failed.
+    pub fn any_failed(&self) -> bool {
+        self.totals.failed.recordings > 0
+    }
+}
+
+/// A recording of this shard, and what is known before processing it.
+struct Item {
+    found: Found,
+    manifest: PathBuf,
+    results: PathBuf,
+    /// The inputs, or why they could not be read, or why the recording is refused.
+    inputs: std::result::Result<Inputs, String>,
+}
+
+/// Runs the batch on `engine` (`selection` says why that engine) and writes
+/// `batch.json` (`batch.shard-I-of-N.json` for a shard) and, unsharded,
+/// `archive.csv`. Errors are the run's own (usage, an unreadable archive, an
+/// unwritable OUT); a recording's failure is in the report instead.
+pub fn run(opts: &BatchOptions, engine: &Engine, selection: &str) -> Result<BatchReport> {
+    let wall = Instant::now();
+    let (archive, out) = check_paths(&opts.archive, &opts.out)?;
+    std::fs::create_dir_all(&out).map_err(|e| Error::io(&out, e))?;
+    let options = ResultOptions::new(engine, &opts.output);
+
+    let walked = walk::walk(&archive, MANIFEST, true, Some(&out));
+    let archive_recordings = walked.found.len() + walked.unreadable.len();
+    let items = items(&archive, &out, &walked, opts.shard, &options);
+
+    let threads = rayon::current_num_threads().max(1);
+    let jobs = match opts.jobs {
+        0 => threads,
+        j => j.min(threads),
+    };
+    let reports = run_items(&items, engine, selection, opts, jobs);
+
+    let mut totals = Totals::default();
+    for r in &reports {
+        let c = match r.status {
+            Status::Done => &mut totals.done,
+            Status::Skipped => &mut totals.skipped,
+            Status::Failed => &mut totals.failed,
+        };
+        c.recordings += 1;
+        c.bytes += r.bytes;
+    }
+    let report_path = out.join(if opts.shard.is_all() {
+        "batch.json".to_string()
+    } else {
+        format!(
+            "batch.shard-{}-of-{}.json",
+            opts.shard.index, opts.shard.count
+        )
+    });
+    let archive_csv = if opts.shard.is_all() {
+        archive_csv::write(&out)?;
+        Some(out.join(archive_csv::FILE))
+    } else {
+        None
+    };
+    let report = BatchReport {
+        spinoff_version: env!("CARGO_PKG_VERSION"),
+        archive,
+        out,
+        shard: opts.shard,
+        archive_recordings,
+        options,
+        backend_selection: selection.to_string(),
+        rehash: opts.rehash,
+        jobs,
+        threads,
+        wall_s: wall.elapsed().as_secs_f64(),
+        totals,
+        recordings: reports,
+        report_path: report_path.clone(),
+        archive_csv,
+    };
+    let mut json = serde_json::to_vec_pretty(&report).map_err(|e| Error::Output {
+        path: report_path.clone(),
+        reason: e.to_string(),
+    })?;
+    json.push(b'\n');
+    crate::output::write_file_atomic(&report_path, &json)?;
+    Ok(report)
+}
+
+/// The archive and OUT resolved, refusing either inside the other.
+fn check_paths(archive: &Path, out: &Path) -> Result<(PathBuf, PathBuf)> {
+    let meta = std::fs::metadata(archive).map_err(|e| Error::io(archive, e))?;
+    if !meta.is_dir() {
+        return Err(Error::Usage(format!(
+            "{}: the archive must be a folder (for one recording use `spinoff process`)",
+            archive.display()
+        )));
+    }
+    let a = walk::resolve(archive)?;
+    let o = walk::resolve(out)?;
+    if o.starts_with(&a) {
+        return Err(Error::Usage(format!(
+            "the output folder {} lies inside the archive {}: batch never writes into the archive; choose an output folder outside it",
+            o.display(),
+            a.display()
+        )));
+    }
+    if a.starts_with(&o) {
+        return Err(Error::Usage(format!(
+            "the archive {} lies inside the output folder {}: results could overwrite recordings; choose an output folder beside the archive",
+            a.display(),
+            o.display()
+        )));
+    }
+    Ok((a, o))
+}
+
+/// This shard's recordings with their inputs read (in parallel: a stat and
+/// a small file each), in path order.
+fn items(
+    archive: &Path,
+    out: &Path,
+    walked: &walk::Walk,
+    shard: Shard,
+    options: &ResultOptions,
+) -> Vec<Item> {
+    use rayon::prelude::*;
+    let all: HashSet<&Vec<OsString>> = walked.found.iter().map(|f| &f.components).collect();
+    let mut items: Vec<Item> = walked
+        .found
+        .par_iter()
+        .filter(|f| shard.contains(&f.relative()))
+        .map(|found| {
+            let manifest = found.under(archive).join(MANIFEST);
+            let results = found.under(out);
+            let nested = (1..found.components.len())
+                .map(|n| found.components[..n].to_vec())
+                .find(|prefix| all.contains(prefix));
+            let inputs = if found.components.is_empty() {
+                Err(format!(
+                    "{}: the archive's own folder holds a manifest, so its results would be the output folder itself; run batch on the folder above, or `spinoff process` on this recording",
+                    manifest.display()
+                ))
+            } else if let Some(prefix) = nested {
+                let outer = Found { components: prefix };
+                Err(format!(
+                    "{}: lies inside the recording `{}`, whose results folder would hold this one's; move it out of that recording's folder",
+                    manifest.display(),
+                    outer.relative()
+                ))
+            } else {
+                Inputs::read(&manifest, options).map_err(|e| e.to_string())
+            };
+            Item {
+                found: found.clone(),
+                manifest,
+                results,
+                inputs,
+            }
+        })
+        .collect();
+    for (found, e) in &walked.unreadable {
+        if shard.contains(&found.relative()) {
+            items.push(Item {
+                found: found.clone(),
+                manifest: found.under(archive),
+                results: found.under(out),
+                inputs: Err(format!("cannot search this folder: {e}")),
+            });
+        }
+    }
+    items.sort_by(|a, b| a.found.cmp(&b.found));
+    items
+}
+
+/// Runs every item, at most `jobs` at once, as tasks of the rayon pool.
+fn run_items(
+    items: &[Item],
+    engine: &Engine,
+    selection: &str,
+    opts: &BatchOptions,
+    jobs: usize,
+) -> Vec<RecordingReport> {
+    let bytes: u64 = items
+        .iter()
+        .filter_map(|i| i.inputs.as_ref().ok())
+        .map(Inputs::bytes)
+        .sum();
+    let bar = ArchiveBar::new(bytes, items.len(), opts.quiet);
+    let reports: Vec<Mutex<Option<RecordingReport>>> =
+        items.iter().map(|_| Mutex::new(None)).collect();
+    let next = AtomicUsize::new(0);
+    let ctx = Ctx {
+        items,
+        engine,
+        selection,
+        opts,
+        bar: &bar,
+        reports: &reports,
+        next: &next,
+    };
+    rayon::scope(|s| {
+        for _ in 0..jobs.max(1) {
+            spawn_next(s, &ctx);
+        }
+    });
+    bar.finish();
+    reports
+        .into_iter()
+        .map(|m| m.into_inner().unwrap_or_else(|p| p.into_inner()))
+        .map(|r| r.expect("every item ran"))
+        .collect()
+}
+
+/// What the tasks share.
+struct Ctx<'a> {
+    items: &'a [Item],
+    engine: &'a Engine,
+    selection: &'a str,
+    opts: &'a BatchOptions,
+    bar: &'a ArchiveBar,
+    reports: &'a [Mutex<Option<RecordingReport>>],
+    next: &'a AtomicUsize,
+}
+
+/// Spawns a task for the next item; the task spawns its successor when it
+/// is done, so at most `jobs` tasks ever exist and a thread that steals one
+/// while waiting inside another recording runs one recording, not the rest
+/// of the archive.
+fn spawn_next<'s>(s: &rayon::Scope<'s>, ctx: &'s Ctx<'s>) {
+    let i = ctx.next.fetch_add(1, Ordering::Relaxed);
+    if i >= ctx.items.len() {
+        return;
+    }
+    s.spawn(move |s| {
+        let report = run_one(&ctx.items[i], ctx);
+        ctx.bar.one_finished(&report, ctx.opts.quiet);
+        *ctx.reports[i].lock().unwrap_or_else(|p| p.into_inner()) = Some(report);
+        spawn_next(s, ctx);
+    });
+}
+
+/// One recording: skip, process, or fail, never panic.
+fn run_one(item: &Item, ctx: &Ctx<'_>) -> RecordingReport {
+    let start = Instant::now();
+    let (status, reason, bytes) = match &item.inputs {
+        Err(reason) => (Status::Failed, Some(reason.clone()), 0),
+        Ok(inputs) => {
+            let bytes = inputs.bytes();
+            let outcome = catch_unwind(AssertUnwindSafe(|| process_one(item, inputs.clone(), ctx)));
+            match outcome {
+                Ok(Ok(status)) => (status, None, bytes),
+                Ok(Err(e)) => (Status::Failed, Some(e.to_string()), bytes),
+                Err(panic) => {
+                    let what = panic
+                        .downcast_ref::<&str>()
+                        .map(|s| s.to_string())
+                        .or_else(|| panic.downcast_ref::<String>().cloned())
+                        .unwrap_or_else(|| "unknown panic".into());
+                    let reason = format!(
+                        "{}: internal error (please report): {what}",
+                        item.manifest.display()
+                    );
+                    (Status::Failed, Some(reason), bytes)
+                }
+            }
+        }
+    };
+    RecordingReport {
+        recording: item.found.relative(),
+        manifest: item.manifest.clone(),
+        results: item.results.clone(),
+        status,
+        reason,
+        bytes,
+        seconds: start.elapsed().as_secs_f64(),
+    }
+}
+
+fn process_one(item: &Item, mut inputs: Inputs, ctx: &Ctx<'_>) -> Result<Status> {
+    let stored = Identity::load(&item.results);
+    if ctx.opts.rehash {
+        inputs.rehash()?;
+    }
+    if let Some(stored) = &stored {
+        if inputs.identity.matches(stored) {
+            if ctx.opts.rehash && *stored != inputs.identity {
+                // Same content under new times: record them, so a run
+                // without --rehash recognises the results again.
+                stage::refresh_identity(&item.results, &inputs.identity)?;
+            }
+            return Ok(Status::Skipped);
+        }
+    }
+    let recording = Recording::open(&item.manifest)?;
+    let results = process(&recording, ctx.engine, ctx.selection, &Progress::hidden())?;
+    drop(recording);
+    stage::write(&item.results, &results, &inputs.identity, &ctx.opts.output)?;
+    Ok(Status::Done)
+}
+
+/// The archive-wide progress bar on stderr (a terminal only): bytes,
+/// recordings, rate, ETA.
+struct ArchiveBar {
+    bar: Option<indicatif::ProgressBar>,
+    total: usize,
+    finished: AtomicUsize,
+    failed: AtomicUsize,
+}
+
+impl ArchiveBar {
+    fn new(bytes: u64, recordings: usize, quiet: bool) -> ArchiveBar {
+        let bar = (!quiet && std::io::stderr().is_terminal()).then(|| {
+            let bar = indicatif::ProgressBar::new(bytes);
+            bar.set_style(
+                indicatif::ProgressStyle::with_template(
+                    "{msg} [{bar:30}] {bytes}/{total_bytes} {bytes_per_sec} eta {eta}",
+                )
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+                .progress_chars("=> "),
+            );
+            bar.set_message(format!("0/{recordings} recordings"));
+            bar
+        });
+        ArchiveBar {
+            bar,
+            total: recordings,
+            finished: AtomicUsize::new(0),
+            failed: AtomicUsize::new(0),
+        }
+    }
+
+    fn one_finished(&self, report: &RecordingReport, quiet: bool) {
+        let finished = self.finished.fetch_add(1, Ordering::Relaxed) + 1;
+        let failed =
+            self.failed.load(Ordering::Relaxed) + usize::from(report.status == Status::Failed);
+        if report.status == Status::Failed {
+            self.failed.fetch_add(1, Ordering::Relaxed);
+            if !quiet {
+                let line = format!(
+                    "spinoff: failed: {}: {}",
+                    report.recording,
+                    report.reason.as_deref().unwrap_or("")
+                );
+                match &self.bar {
+                    Some(bar) => bar.println(line),
+                    None => eprintln!("{line}"),
+                }
+            }
+        }
+        if let Some(bar) = &self.bar {
+            bar.inc(report.bytes);
+            let failed = if failed > 0 {
+                format!(", {failed} failed")
+            } else {
+                String::new()
+            };
+            bar.set_message(format!("{finished}/{} recordings{failed}", self.total));
+        }
+    }
+
+    fn finish(&self) {
+        if let Some(bar) = &self.bar {
+            bar.finish_and_clear();
+        }
+    }
+}
+
+/// What [`merge`] did.
+#[derive(Debug)]
+pub struct MergeReport {
+    /// `archive.csv`'s path.
+    pub path: PathBuf,
+    /// Results folders in it.
+    pub recordings: usize,
+    /// Rows (gyros and pairs).
+    pub rows: usize,
+    /// Folders that could not be read, and why.
+    pub unreadable: Vec<(String, String)>,
+}
+
+/// Rebuilds `out/archive.csv` from the results folders under `out` (after
+/// shards were copied together, or at any time).
+pub fn merge(out: &Path) -> Result<MergeReport> {
+    let meta = std::fs::metadata(out).map_err(|e| Error::io(out, e))?;
+    if !meta.is_dir() {
+        return Err(Error::Usage(format!(
+            "{}: not a folder of batch results",
+            out.display()
+        )));
+    }
+    let table = archive_csv::write(out)?;
+    Ok(MergeReport {
+        path: out.join(archive_csv::FILE),
+        recordings: table.recordings,
+        rows: table.csv.lines().count().saturating_sub(1),
+        unreadable: table.unreadable,
+    })
+}
