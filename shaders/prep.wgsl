@@ -10,6 +10,8 @@
 //   - the number of non-finite `<f4` samples among the chunk's owned samples
 //     into `block_invalid` (a bit test: WGSL may assume that floats are finite,
 //     so `isNan` is not trusted).
+// `prep_serial`: the same, one thread per block and no barriers (CPU
+// emulations, where barriers are expensive, and short revolutions).
 // `block_scan`, one workgroup: the exclusive prefix of `block_wraps` into
 // `wrap_prefix`, so that M[i] = wrap_local[i] + wrap_prefix[i / 256] is the
 // chunk-local wrap count and theta[a] - theta[b] = x[a] - x[b] - P (M[a] - M[b])
@@ -124,6 +126,29 @@ fn prep(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) 
         block_wraps[block] = sh_m[lid];
         block_invalid[block] = sh_bad[lid];
     }
+}
+
+@compute @workgroup_size(256)
+fn prep_serial(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
+    let block = (wid.x + wid.y * params.groups_x) * WG + lid;
+    if (block >= params.blocks) {
+        return;
+    }
+    let first = block * WG;
+    let last = min(first + WG, params.len);
+    var m = 0i;
+    var bad = 0u;
+    for (var i = first; i < last; i = i + 1u) {
+        if (params.wrap != 0u && i > 0u) {
+            m = m + wrap_step(i);
+        }
+        wrap_local[i] = m;
+        if (params.format == FMT_F32 && i < params.owned && !finite_bits(samples[i])) {
+            bad = bad + 1u;
+        }
+    }
+    block_wraps[block] = m;
+    block_invalid[block] = bad;
 }
 
 var<workgroup> sh_total: array<i32, WG>;

@@ -10,6 +10,9 @@
 // theta(i+2h) - theta(i) into one `Partial`. The weights come from the host's
 // f64 table `trig` (never WGSL sin/cos, specified only to 2^-11); the host
 // rotates the sums by each revolution's start phase and adds partials in f64.
+// `reduce_serial`: the same sums, one thread per work item (at most 256
+// window starts) and no barriers: for short revolutions, where a workgroup
+// would idle, and for CPU emulations, where barriers are expensive.
 // `picks`: y at the listed window starts.
 //
 // Precision (src/gpu/mod.rs derives the bound): every first difference
@@ -208,6 +211,28 @@ fn reduce(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index
         let r = sh_rate[0];
         partials[index] = Partial(sh_yc[0], sh_ys[0], sh_y2[0], r.x, r.y);
     }
+}
+
+@compute @workgroup_size(256)
+fn reduce_serial(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
+    let index = (wid.x + wid.y * params.groups_x) * WG + lid;
+    if (index >= params.n_items) {
+        return;
+    }
+    let item = items[index];
+    var yc = 0.0;
+    var ys = 0.0;
+    var y2 = 0.0;
+    var rate = vec2<f32>(0.0, 0.0);
+    for (var k = 0u; k < item.count; k = k + 1u) {
+        let s = stencil(item.start + k);
+        let t = trig[item.table_offset + k];
+        yc = yc + s.y * t.x;
+        ys = ys + s.y * t.y;
+        y2 = y2 + s.y * s.y;
+        rate = df_add(rate, s.rate);
+    }
+    partials[index] = Partial(yc, ys, y2, rate.x, rate.y);
 }
 
 @compute @workgroup_size(256)

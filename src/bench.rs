@@ -156,6 +156,9 @@ pub struct BackendTiming {
     pub detail: String,
     /// Seconds for every gyro's statistics.
     pub seconds: Spread,
+    /// CPU seconds (all threads, from /proc/self/stat; NaN elsewhere) for the
+    /// same work: wall seconds × threads when nothing else competes for the cores.
+    pub cpu_seconds: Spread,
     /// Input GB/s (median, and the spread).
     pub gb_per_s: Spread,
     /// Median GB/s over the median read bandwidth of the same run.
@@ -260,6 +263,7 @@ pub fn run_bench(opts: &BenchOptions) -> Result<BenchReport> {
     let data = recording.npy.data_bytes();
     let mut read = Vec::new();
     let mut times: Vec<Vec<f64>> = vec![Vec::new(); backends.len()];
+    let mut cpu_times: Vec<Vec<f64>> = vec![Vec::new(); backends.len()];
     // Warm the page cache and the thread pool once, untimed.
     std::hint::black_box(read_sum(data));
     for run in 0..runs {
@@ -270,9 +274,11 @@ pub fn run_bench(opts: &BenchOptions) -> Result<BenchReport> {
             if run >= *n {
                 continue;
             }
+            let c = process_cpu_seconds();
             let t = Instant::now();
             let stats = b.backend().all_revolution_stats(&channels, &plans, &Progress::hidden())?;
             times[k].push(t.elapsed().as_secs_f64());
+            cpu_times[k].push(process_cpu_seconds() - c);
             std::hint::black_box(stats);
         }
     }
@@ -285,7 +291,8 @@ pub fn run_bench(opts: &BenchOptions) -> Result<BenchReport> {
     let timings: Vec<BackendTiming> = backends
         .iter()
         .zip(&times)
-        .map(|((b, _), t)| {
+        .zip(&cpu_times)
+        .map(|(((b, _), t), c)| {
             let s = Spread::of(t);
             let rates: Vec<f64> = t.iter().map(|x| gb / x).collect();
             let r = Spread::of(&rates);
@@ -293,6 +300,7 @@ pub fn run_bench(opts: &BenchOptions) -> Result<BenchReport> {
                 backend: b.backend().name().into(),
                 detail: b.backend().describe(),
                 seconds: s,
+                cpu_seconds: Spread::of(c),
                 gb_per_s: r,
                 fraction_of_read_bandwidth: r.median / read_bw.median,
                 speedup_vs_reference: reference_s.map(|x| x / s.median),
@@ -322,6 +330,19 @@ pub fn run_bench(opts: &BenchOptions) -> Result<BenchReport> {
         numpy,
         skipped,
     })
+}
+
+/// User + system CPU seconds of this process so far (Linux; NaN elsewhere).
+pub fn process_cpu_seconds() -> f64 {
+    let Ok(stat) = std::fs::read_to_string("/proc/self/stat") else {
+        return f64::NAN;
+    };
+    // Fields after the parenthesised command name; utime and stime are 14 and 15.
+    let rest = stat.rsplit_once(')').map(|(_, r)| r).unwrap_or("");
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let ticks = |i: usize| f.get(i).and_then(|v| v.parse::<f64>().ok()).unwrap_or(f64::NAN);
+    // Fields 14, 15 are at 11, 12 after the state (field 3 is index 0 here).
+    (ticks(11) + ticks(12)) / 100.0
 }
 
 /// The floor: a plain rayon parallel sum over the mapped bytes (as u64 words).
@@ -733,8 +754,8 @@ impl fmt::Display for BenchReport {
         writeln!(f)?;
         writeln!(
             f,
-            "{:<26} {:>9} {:>17} {:>10} {:>9} {:>8}",
-            "what", "GB/s", "(min–max)", "seconds", "of read", "speedup"
+            "{:<26} {:>9} {:>17} {:>10} {:>9} {:>8} {:>9}",
+            "what", "GB/s", "(min–max)", "seconds", "of read", "speedup", "cpu-s"
         )?;
         writeln!(
             f,
@@ -749,13 +770,14 @@ impl fmt::Display for BenchReport {
         for b in &self.backends {
             writeln!(
                 f,
-                "{:<26} {:>9.2} {:>17} {:>10.4} {:>8.0}% {:>8}",
+                "{:<26} {:>9.2} {:>17} {:>10.4} {:>8.0}% {:>8} {:>9.2}",
                 format!("{} kernel", b.backend),
                 b.gb_per_s.median,
                 format!("({:.2}–{:.2})", b.gb_per_s.min, b.gb_per_s.max),
                 b.seconds.median,
                 100.0 * b.fraction_of_read_bandwidth,
-                b.speedup_vs_reference.map(|x| format!("{x:.1}×")).unwrap_or_default()
+                b.speedup_vs_reference.map(|x| format!("{x:.1}×")).unwrap_or_default(),
+                b.cpu_seconds.median
             )?;
         }
         if let Some(e) = &self.end_to_end {

@@ -6,11 +6,24 @@
 //! implies — before the mapping is cast to a typed slice.
 //!
 //! # The mmap contract
-//! A mapped file must not be truncated or rewritten by another process while
-//! it is read: the operating system would deliver `SIGBUS` on access to pages
-//! past a truncated end, and a concurrent rewrite would change the numbers
-//! under us. spinoff never writes into recordings; an archive being written
-//! while it is processed is outside the contract.
+//! A mapped file must not be truncated or rewritten in place by another
+//! process while it is read. What a mapping can and cannot protect against:
+//! - **Truncated before open**: caught. The size is checked against the
+//!   header once the file is mapped, so a short file is an error naming it.
+//! - **Truncated while mapped**: not catchable. Touching a page past the new
+//!   end makes the kernel deliver `SIGBUS`, which kills the process; no size
+//!   re-check can close that window, and safe Rust cannot recover from the
+//!   signal. Guard: set `SPINOFF_NO_MMAP=1` (or call [`NpyFile::open_read`]),
+//!   and the file is read into memory instead, its size re-checked after the
+//!   read, so a file that shrinks or grows while read is an error, never a
+//!   crash. It costs memory equal to the file and one copy.
+//! - **Replaced by a rename** (write a new file, rename it over the old
+//!   name: what spinoff's own writers and most tools do): safe. The mapping
+//!   holds the old inode, which lives until it is unmapped, so the numbers
+//!   read are the old file's, consistently (a test pins this on Linux).
+//! - **Rewritten in place**: the numbers change under the reader, mapped or
+//!   read (a read may see half of each). Outside the contract; spinoff never
+//!   writes into recordings.
 
 use std::fs::File;
 use std::io::Write;
@@ -409,7 +422,31 @@ impl Samples<'_> {
 pub struct NpyFile {
     path: PathBuf,
     header: NpyHeader,
-    map: memmap2::Mmap,
+    storage: Storage,
+}
+
+/// Where the file's bytes are.
+enum Storage {
+    /// Memory-mapped (the default).
+    Map(memmap2::Mmap),
+    /// Read into memory: `len` bytes in 8-byte words, so any data offset
+    /// that is a multiple of the element size is aligned for the cast.
+    Read { words: Vec<u64>, len: usize },
+}
+
+impl Storage {
+    fn bytes(&self) -> &[u8] {
+        match self {
+            Storage::Map(map) => map,
+            Storage::Read { words, len } => &bytemuck::cast_slice(words)[..*len],
+        }
+    }
+}
+
+/// Whether `SPINOFF_NO_MMAP` asks [`NpyFile::open`] to read instead of map
+/// (set, and neither empty nor `0`).
+pub fn read_instead_of_map() -> bool {
+    std::env::var_os("SPINOFF_NO_MMAP").is_some_and(|v| !v.is_empty() && v != "0")
 }
 
 impl std::fmt::Debug for NpyFile {
@@ -425,8 +462,12 @@ impl NpyFile {
     /// Opens and maps `path`, validating the header and the file's size.
     ///
     /// This is the one place spinoff maps a file. See the module docs for the
-    /// contract (no concurrent writer).
+    /// contract (no concurrent writer). With `SPINOFF_NO_MMAP=1` in the
+    /// environment this is [`NpyFile::open_read`].
     pub fn open(path: &Path) -> Result<NpyFile> {
+        if read_instead_of_map() {
+            return NpyFile::open_read(path);
+        }
         let file = File::open(path).map_err(|e| Error::io(path, e))?;
         let file_len = file.metadata().map_err(|e| Error::io(path, e))?.len();
         if file_len == 0 {
@@ -446,9 +487,57 @@ impl NpyFile {
             // Advice only: a failure changes speed, not results.
             let _ = map.advise(memmap2::Advice::Sequential);
         }
-        let header = parse_header(path, &map)?;
+        NpyFile::validated(path, Storage::Map(map))
+    }
+
+    /// Reads `path` into memory instead of mapping it, then validates it as
+    /// [`NpyFile::open`] does. A file truncated or extended while it is read
+    /// is an error (the size is checked before, during and after the read),
+    /// not a `SIGBUS`. Needs memory for the whole file.
+    pub fn open_read(path: &Path) -> Result<NpyFile> {
+        use std::io::Read;
+        let changed = |what: &str| Error::Recording {
+            path: path.to_path_buf(),
+            reason: format!(
+                "the file {what} while it was read: another process is writing or truncating it"
+            ),
+        };
+        let mut file = File::open(path).map_err(|e| Error::io(path, e))?;
+        let file_len = file.metadata().map_err(|e| Error::io(path, e))?.len();
+        if file_len == 0 {
+            return Err(Error::NpyHeader {
+                path: path.to_path_buf(),
+                reason: "the file is empty".into(),
+            });
+        }
+        let len = usize::try_from(file_len).map_err(|_| Error::Recording {
+            path: path.to_path_buf(),
+            reason: "the file is too large to read into memory".into(),
+        })?;
+        let mut words = vec![0u64; len.div_ceil(8)];
+        let bytes = &mut bytemuck::cast_slice_mut::<u64, u8>(&mut words)[..len];
+        file.read_exact(bytes).map_err(|e| match e.kind() {
+            std::io::ErrorKind::UnexpectedEof => changed("shrank"),
+            _ => Error::io(path, e),
+        })?;
+        let mut probe = [0u8; 1];
+        let more = file.read(&mut probe).map_err(|e| Error::io(path, e))?;
+        let now = file.metadata().map_err(|e| Error::io(path, e))?.len();
+        if more != 0 || now > file_len {
+            return Err(changed("grew"));
+        }
+        if now < file_len {
+            return Err(changed("shrank"));
+        }
+        NpyFile::validated(path, Storage::Read { words, len })
+    }
+
+    /// Checks the header, the size and the alignment of a file's bytes.
+    fn validated(path: &Path, storage: Storage) -> Result<NpyFile> {
+        let bytes = storage.bytes();
+        let header = parse_header(path, bytes)?;
         let expected = header.data_len().unwrap_or(u64::MAX);
-        let actual = map.len() as u64 - header.data_offset as u64;
+        let actual = bytes.len() as u64 - header.data_offset as u64;
         if expected != actual {
             return Err(Error::ShapeMismatch {
                 path: path.to_path_buf(),
@@ -469,8 +558,13 @@ impl NpyFile {
         Ok(NpyFile {
             path: path.to_path_buf(),
             header,
-            map,
+            storage,
         })
+    }
+
+    /// Whether the bytes are memory-mapped (else they were read into memory).
+    pub fn is_mapped(&self) -> bool {
+        matches!(self.storage, Storage::Map(_))
     }
 
     /// The validated header.
@@ -485,7 +579,7 @@ impl NpyFile {
 
     /// The data bytes after the header.
     pub fn data_bytes(&self) -> &[u8] {
-        &self.map[self.header.data_offset..]
+        &self.storage.bytes()[self.header.data_offset..]
     }
 
     /// The elements, typed. Fails only if the mapping is misaligned, which
@@ -524,11 +618,17 @@ pub fn header_bytes(descr_literal: &str, shape: &[usize]) -> Vec<u8> {
     };
     let mut dict =
         format!("{{'descr': {descr_literal}, 'fortran_order': False, 'shape': {shape_text}, }}");
-    let unpadded = 10 + dict.len() + 1;
+    // Version 1 has a 2-byte header length (prefix 10 bytes); a longer
+    // header needs version 2's 4-byte length, and its 12-byte prefix must
+    // count in the padding or the data would start 2 bytes past the
+    // 64-byte boundary (and fail the alignment check on open).
+    let v1 = dict.len() + 1 + 63 <= u16::MAX as usize;
+    let prefix = if v1 { 10 } else { 12 };
+    let unpadded = prefix + dict.len() + 1;
     let pad = (64 - unpadded % 64) % 64;
     dict.extend(std::iter::repeat_n(' ', pad));
     dict.push('\n');
-    let (version, len_bytes): (u8, Vec<u8>) = if dict.len() <= u16::MAX as usize {
+    let (version, len_bytes): (u8, Vec<u8>) = if v1 {
         (1, (dict.len() as u16).to_le_bytes().to_vec())
     } else {
         (2, (dict.len() as u32).to_le_bytes().to_vec())

@@ -567,7 +567,11 @@ fn a_kill_9_mid_batch_then_a_rerun_gives_the_clean_results() {
         );
     }
     assert!(!finished || visible.len() == names.len());
-    eprintln!("killed with {} of {} recordings complete", visible.len(), names.len());
+    eprintln!(
+        "killed with {} of {} recordings complete",
+        visible.len(),
+        names.len()
+    );
 
     // What a crash in the middle of a write leaves, staged for a recording
     // either way: a half-written hidden staging folder, and an .old one.

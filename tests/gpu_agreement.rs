@@ -13,7 +13,7 @@
 //! unless `SPINOFF_REQUIRE_GPU=1` (CI), where they fail.
 
 use spinoff::backend::{Backend, ReferenceBackend};
-use spinoff::gpu::{GpuBackend, GpuOptions};
+use spinoff::gpu::{GpuBackend, GpuOptions, Reduction};
 use spinoff::manifest::{GyroEntry, Quantity};
 use spinoff::npy::Samples;
 use spinoff::plan::Plan;
@@ -338,6 +338,37 @@ fn f32_wrapped_angle_whole_and_fractional_lags() {
         }
     }
     eprintln!("largest tilt difference: {worst:e} rad");
+}
+
+/// Both reductions (the default on a CPU emulation is one thread per run;
+/// a GPU uses workgroup trees for long revolutions), on every kind of case.
+#[test]
+fn both_reductions() {
+    let Some(mut gpu) = gpu(small_chunks(1000)) else {
+        return;
+    };
+    for reduction in [Reduction::Workgroup, Reduction::Thread] {
+        for &(hz, len) in &[(2.0, 3000), (1.7, 3001), (-0.09, 4 * 1111 + 17)] {
+            for &(dtype, scale) in &[(Dtype::F32, 1.0), (Dtype::I32, 1e-8), (Dtype::F64, 1.0)] {
+                let mut case = Case::angle(100.0, hz, 33.0, len);
+                case.dtype = dtype;
+                case.scale = scale;
+                case.nans = if dtype == Dtype::I32 {
+                    vec![]
+                } else {
+                    vec![700]
+                };
+                let n = 100.0 / f64::abs(hz);
+                for chunk in [(1.2 * n) as usize + 3, 5000] {
+                    gpu.set_options(GpuOptions {
+                        reduction: Some(reduction),
+                        ..small_chunks(chunk)
+                    });
+                    check(&case, &gpu);
+                }
+            }
+        }
+    }
 }
 
 #[test]

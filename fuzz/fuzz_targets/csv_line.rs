@@ -9,7 +9,11 @@ fuzz_target!(|data: &[u8]| {
     let lines: Vec<&[u8]> = data.split(|&b| b == b'\n').take(16).collect();
     let _ = csv::sniff(&lines);
     let mut ranges = Vec::new();
-    for delim in [Delimiter::Byte(b','), Delimiter::Byte(b';'), Delimiter::Whitespace] {
+    for delim in [
+        Delimiter::Byte(b','),
+        Delimiter::Byte(b';'),
+        Delimiter::Whitespace,
+    ] {
         for line in &lines {
             if csv::split(line, delim, &mut ranges).is_ok() {
                 let mut end = 0;

@@ -155,6 +155,17 @@ pub struct BatchReport {
     pub report_path: PathBuf,
     /// Where `archive.csv` was written (unsharded runs only).
     pub archive_csv: Option<PathBuf>,
+    /// Folders of OUT left out of `archive.csv` because they could not be read.
+    pub archive_csv_skipped: Vec<Unreadable>,
+}
+
+/// A folder that could not be read, and why.
+#[derive(Clone, Debug, Serialize)]
+pub struct Unreadable {
+    /// The folder, relative to OUT.
+    pub folder: String,
+    /// Why.
+    pub reason: String,
 }
 
 impl BatchReport {
@@ -212,12 +223,22 @@ pub fn run(opts: &BatchOptions, engine: &Engine, selection: &str) -> Result<Batc
             opts.shard.index, opts.shard.count
         )
     });
-    let archive_csv = if opts.shard.is_all() {
-        archive_csv::write(&out)?;
-        Some(out.join(archive_csv::FILE))
-    } else {
-        None
-    };
+    // Built before batch.json is written, written after: a failure to write
+    // the table never costs the report.
+    let table = opts.shard.is_all().then(|| archive_csv::build(&out));
+    let archive_csv = table.as_ref().map(|_| out.join(archive_csv::FILE));
+    let archive_csv_skipped = table
+        .as_ref()
+        .map(|t| {
+            t.unreadable
+                .iter()
+                .map(|(folder, reason)| Unreadable {
+                    folder: folder.clone(),
+                    reason: reason.clone(),
+                })
+                .collect()
+        })
+        .unwrap_or_default();
     let report = BatchReport {
         spinoff_version: env!("CARGO_PKG_VERSION"),
         archive,
@@ -234,6 +255,7 @@ pub fn run(opts: &BatchOptions, engine: &Engine, selection: &str) -> Result<Batc
         recordings: reports,
         report_path: report_path.clone(),
         archive_csv,
+        archive_csv_skipped,
     };
     let mut json = serde_json::to_vec_pretty(&report).map_err(|e| Error::Output {
         path: report_path.clone(),
@@ -241,6 +263,9 @@ pub fn run(opts: &BatchOptions, engine: &Engine, selection: &str) -> Result<Batc
     })?;
     json.push(b'\n');
     crate::output::write_file_atomic(&report_path, &json)?;
+    if let (Some(table), Some(path)) = (&table, &report.archive_csv) {
+        crate::output::write_file_atomic(path, table.csv.as_bytes())?;
+    }
     Ok(report)
 }
 
@@ -439,15 +464,15 @@ fn process_one(item: &Item, mut inputs: Inputs, ctx: &Ctx<'_>) -> Result<Status>
     if ctx.opts.rehash {
         inputs.rehash()?;
     }
-    if let Some(stored) = &stored {
-        if inputs.identity.matches(stored) {
-            if ctx.opts.rehash && *stored != inputs.identity {
-                // Same content under new times: record them, so a run
-                // without --rehash recognises the results again.
-                stage::refresh_identity(&item.results, &inputs.identity)?;
-            }
-            return Ok(Status::Skipped);
+    if let Some(stored) = &stored
+        && inputs.identity.matches(stored)
+    {
+        if ctx.opts.rehash && *stored != inputs.identity {
+            // Same content under new times: record them, so a run
+            // without --rehash recognises the results again.
+            stage::refresh_identity(&item.results, &inputs.identity)?;
         }
+        return Ok(Status::Skipped);
     }
     let recording = Recording::open(&item.manifest)?;
     let results = process(&recording, ctx.engine, ctx.selection, &Progress::hidden())?;
@@ -506,13 +531,13 @@ impl ArchiveBar {
             }
         }
         if let Some(bar) = &self.bar {
-            bar.inc(report.bytes);
             let failed = if failed > 0 {
                 format!(", {failed} failed")
             } else {
                 String::new()
             };
             bar.set_message(format!("{finished}/{} recordings{failed}", self.total));
+            bar.inc(report.bytes);
         }
     }
 

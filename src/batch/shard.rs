@@ -123,9 +123,13 @@ mod tests {
         }
         // Roughly balanced: 500/16 ≈ 31 each; a binomial's 5σ band is ±27.
         assert!(sizes.iter().all(|&s| (4..=58).contains(&s)), "{sizes:?}");
-        // The assignment is a pure function of the path (pinned so that it
-        // never changes between versions: a change would move results).
-        assert_eq!(shard_of("site0/run000", 16), shard_of("site0/run000", 16));
+        // The assignment is a pure function of the path, pinned here: a
+        // change would move results between shards of existing clusters.
+        // (Computed independently: FNV-1a 64, SplitMix64 finaliser, mod N.)
+        assert_eq!(shard_of("site0/run000", 16), 9);
+        assert_eq!(shard_of("2024/site-a/run1", 16), 7);
+        assert_eq!(shard_of("2024/site-a/run1", 3), 1);
+        assert_eq!(shard_of("loose", 16), 15);
         assert_eq!(shard_of("", 1), 0);
     }
 }

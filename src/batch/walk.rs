@@ -65,10 +65,10 @@ pub fn walk(root: &Path, marker: &str, descend_into_matches: bool, skip: Option<
     }];
     while let Some(here) = stack.pop() {
         let dir = here.under(root);
-        if let Ok(real) = fs::canonicalize(&dir) {
-            if Some(real.as_path()) == skip || !seen.insert(real) {
-                continue;
-            }
+        if let Ok(real) = fs::canonicalize(&dir)
+            && (Some(real.as_path()) == skip || !seen.insert(real))
+        {
+            continue;
         }
         let entries = match read_sorted(&dir) {
             Ok(entries) => entries,

@@ -62,6 +62,9 @@ pub fn run(args: BatchArgs, quiet: bool) -> Result<()> {
         quiet,
     };
     let report = batch::run(&opts, &engine, &why)?;
+    for u in &report.archive_csv_skipped {
+        eprintln!("spinoff: archive.csv: skipped {}: {}", u.folder, u.reason);
+    }
     if quiet {
         print_failures(&report, true);
     } else {

@@ -9,6 +9,8 @@ use crate::plan::Plan;
 pub(crate) const BLOCK: usize = 256;
 /// Window starts per `reduce` work item (4 per thread).
 pub(crate) const TILE: usize = 4 * BLOCK;
+/// Window starts per `reduce_serial` work item (one thread).
+pub(crate) const SERIAL_TILE: usize = BLOCK;
 
 /// Where a pick value goes: revolution, quarter, and whether it is the second
 /// of the two bracketing window starts.
@@ -47,12 +49,13 @@ impl Chunk {
 }
 
 /// Cuts `plan` into chunks of at most `max_samples` loaded samples and
-/// `max_items` work items. Chunks start at revolution starts, except inside a
-/// revolution too long for one chunk.
+/// `max_items` work items of at most `tile` window starts. Chunks start at
+/// revolution starts, except inside a revolution too long for one chunk.
 pub(crate) fn plan_chunks(
     plan: &Plan,
     max_samples: usize,
     max_items: usize,
+    tile: usize,
 ) -> Result<Vec<Chunk>, String> {
     let Some(last) = plan.last_window_start else {
         return Ok(Vec::new());
@@ -82,7 +85,7 @@ pub(crate) fn plan_chunks(
         let mut items = 0;
         while r < revs.len() {
             let seg_end = revs[r].end;
-            let seg_items = (seg_end - end).div_ceil(TILE);
+            let seg_items = (seg_end - end).div_ceil(tile);
             if seg_end - w <= window_cap && items + seg_items <= max_items {
                 end = seg_end;
                 items += seg_items;
@@ -91,7 +94,7 @@ pub(crate) fn plan_chunks(
             }
             if end == w {
                 // A revolution longer than a chunk: split it.
-                end = (w + window_cap.min(max_items * TILE)).min(seg_end);
+                end = (w + window_cap.min(max_items * tile)).min(seg_end);
                 if end == seg_end {
                     r += 1;
                 }
@@ -133,7 +136,7 @@ pub(crate) fn plan_chunks(
             let chunk = &mut chunks[c];
             let mut t = s;
             while t < e {
-                let n = (e - t).min(TILE);
+                let n = (e - t).min(tile);
                 chunk.items.push(Item {
                     start: (t - chunk.lo) as u32,
                     count: n as u32,
@@ -229,8 +232,10 @@ mod tests {
             let reach = p.full.reach();
             for max in [reach + 1, reach + 7, 2 * reach + 3, 3 * reach, 10_000] {
                 for items in [1, 2, 1000] {
-                    let chunks = plan_chunks(&p, max, items).expect("chunks");
-                    check(&p, &chunks, max);
+                    for tile in [SERIAL_TILE, TILE] {
+                        let chunks = plan_chunks(&p, max, items, tile).expect("chunks");
+                        check(&p, &chunks, max);
+                    }
                 }
             }
         }
@@ -239,6 +244,6 @@ mod tests {
     #[test]
     fn too_small_a_chunk_is_an_error() {
         let p = plan(1000, 2.0, 0.0);
-        assert!(plan_chunks(&p, p.full.reach(), 10).is_err());
+        assert!(plan_chunks(&p, p.full.reach(), 10, TILE).is_err());
     }
 }

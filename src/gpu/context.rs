@@ -84,8 +84,10 @@ pub(crate) struct Context {
     pub reduce_layout: wgpu::BindGroupLayout,
     pub picks_layout: wgpu::BindGroupLayout,
     pub prep: wgpu::ComputePipeline,
+    pub prep_serial: wgpu::ComputePipeline,
     pub block_scan: wgpu::ComputePipeline,
     pub reduce: wgpu::ComputePipeline,
+    pub reduce_serial: wgpu::ComputePipeline,
     pub picks: wgpu::ComputePipeline,
     /// Default device bytes of samples per chunk.
     pub chunk_bytes: u64,
@@ -337,20 +339,25 @@ impl Context {
                     })
                 };
             let prep = pipeline(&prep_layout, &prep_module, "prep");
+            let prep_serial = pipeline(&prep_layout, &prep_module, "prep_serial");
             let block_scan = pipeline(&prep_layout, &prep_module, "block_scan");
             let reduce = pipeline(&reduce_layout, &stencil_module, "reduce");
+            let reduce_serial = pipeline(&reduce_layout, &stencil_module, "reduce_serial");
             let picks = pipeline(&picks_layout, &stencil_module, "picks");
+            let layouts = (prep_layout, reduce_layout, picks_layout);
             (
-                prep_layout,
-                reduce_layout,
-                picks_layout,
-                prep,
-                block_scan,
-                reduce,
+                layouts,
+                (prep, prep_serial, block_scan),
+                (reduce, reduce_serial),
                 picks,
             )
         })?;
-        let (prep_layout, reduce_layout, picks_layout, prep, block_scan, reduce, picks) = built;
+        let (
+            (prep_layout, reduce_layout, picks_layout),
+            (prep, prep_serial, block_scan),
+            (reduce, reduce_serial),
+            picks,
+        ) = built;
 
         let default_bytes = match std::env::var("SPINOFF_GPU_CHUNK_MIB")
             .ok()
@@ -370,8 +377,10 @@ impl Context {
             reduce_layout,
             picks_layout,
             prep,
+            prep_serial,
             block_scan,
             reduce,
+            reduce_serial,
             picks,
             chunk_bytes,
             slots: Mutex::new(None),

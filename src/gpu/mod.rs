@@ -10,8 +10,9 @@
 //! - **GPU, per chunk**: `prep` (wrap counts and non-finite counts per block of
 //!   256 samples), `block_scan` (the blocks' prefix), `reduce` (one workgroup
 //!   per run of ≤ 1024 window starts of one revolution: Σ y·cos βk, Σ y·sin βk,
-//!   Σ y², Σ (θ(t+2h) − θ(t)) by tree reduction), `picks` (y at the
-//!   quarter-phase window starts).
+//!   Σ y², Σ (θ(t+2h) − θ(t)) by tree reduction) or `reduce_serial` (the
+//!   same, one thread per run of ≤ 256, no barriers: see [`Reduction`]),
+//!   `picks` (y at the quarter-phase window starts).
 //! - **Host, per revolution** (f64): partials summed, rotated by the
 //!   revolution's start phase α (`cos(α+βk) = cos α cos βk − sin α sin βk`),
 //!   scaled to radians; picks interpolated; invalid counts from the per-block
@@ -104,6 +105,17 @@ mod run;
 #[cfg(feature = "gpu")]
 pub const PARAMS_SIZE: usize = std::mem::size_of::<context::Params>();
 
+/// How `reduce` sums a revolution's window starts.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Reduction {
+    /// One workgroup per run of ≤ 1024 window starts, a shared-memory tree
+    /// (coalesced loads; for long revolutions on a GPU).
+    Workgroup,
+    /// One thread per run of ≤ 256 window starts, no barriers (for short
+    /// revolutions, and for CPU emulations where barriers are expensive).
+    Thread,
+}
+
 /// Knobs of the GPU backend; the defaults suit production.
 #[derive(Clone, Debug, Default)]
 pub struct GpuOptions {
@@ -113,6 +125,9 @@ pub struct GpuOptions {
     pub chunk_bytes: Option<u64>,
     /// Force at most this many samples per chunk (tests: many chunks, halos).
     pub chunk_samples: Option<usize>,
+    /// Force a reduction (default: [`Reduction::Thread`] on a CPU emulation
+    /// or below 1024 samples per revolution, else [`Reduction::Workgroup`]).
+    pub reduction: Option<Reduction>,
     /// Fill the staging and storage buffers with NaN (all-ones bytes) before
     /// every chunk, so that a read of anything not written fails loudly.
     pub poison: bool,

@@ -5,10 +5,10 @@
 
 use std::sync::{Arc, Mutex};
 
-use super::GpuOptions;
-use super::chunks::{BLOCK, Chunk, plan_chunks};
+use super::chunks::{BLOCK, Chunk, SERIAL_TILE, TILE, plan_chunks};
 use super::context::{Context, Item, Params, Partial};
 use super::host::{Format, PhaseTable, native_bytes, theta_df};
+use super::{GpuOptions, Reduction};
 use crate::error::{Error, Result};
 use crate::plan::{Lag, Plan};
 use crate::progress::Progress;
@@ -341,6 +341,7 @@ struct Job<'c, 'a> {
     channel: &'c Channel<'a>,
     plan: &'c Plan,
     format: Format,
+    reduction: Reduction,
     table: PhaseTable,
     chunks: Vec<Chunk>,
     acc: Vec<RevAcc>,
@@ -418,12 +419,24 @@ pub(crate) fn run(
                 channel.index, plan.len, channel.len
             )));
         }
-        let chunks = plan_chunks(plan, caps.samples(format), caps.items)
+        let reduction = options.reduction.unwrap_or(
+            if ctx.adapter.is_cpu || plan.samples_per_revolution < TILE as f64 {
+                Reduction::Thread
+            } else {
+                Reduction::Workgroup
+            },
+        );
+        let tile = match reduction {
+            Reduction::Thread => SERIAL_TILE,
+            Reduction::Workgroup => TILE,
+        };
+        let chunks = plan_chunks(plan, caps.samples(format), caps.items, tile)
             .map_err(|e| Error::Gpu(format!("gyro {}: {e}", channel.index)))?;
         jobs.push(Job {
             channel,
             plan,
             format,
+            reduction,
             table: PhaseTable::new(plan),
             acc: vec![RevAcc::default(); plan.revolutions.len()],
             blocks: vec![Vec::new(); chunks.len()],
@@ -562,8 +575,12 @@ pub(crate) fn run(
                     timestamp_writes: None,
                 });
                 if job.format != Format::Df {
-                    let (x, y) = ctx.dispatch_dims(chunk.blocks() as u32);
-                    pass.set_pipeline(&ctx.prep);
+                    let (pipeline, groups) = match job.reduction {
+                        Reduction::Workgroup => (&ctx.prep, chunk.blocks()),
+                        Reduction::Thread => (&ctx.prep_serial, chunk.blocks().div_ceil(BLOCK)),
+                    };
+                    let (x, y) = ctx.dispatch_dims(groups as u32);
+                    pass.set_pipeline(pipeline);
                     pass.set_bind_group(0, &slot.prep_bg, &[]);
                     pass.dispatch_workgroups(x, y, 1);
                     if job.channel.wrap {
@@ -572,8 +589,14 @@ pub(crate) fn run(
                     }
                 }
                 if !chunk.items.is_empty() {
-                    let (x, y) = ctx.dispatch_dims(chunk.items.len() as u32);
-                    pass.set_pipeline(&ctx.reduce);
+                    let (pipeline, groups) = match job.reduction {
+                        Reduction::Workgroup => (&ctx.reduce, chunk.items.len()),
+                        Reduction::Thread => {
+                            (&ctx.reduce_serial, chunk.items.len().div_ceil(BLOCK))
+                        }
+                    };
+                    let (x, y) = ctx.dispatch_dims(groups as u32);
+                    pass.set_pipeline(pipeline);
                     pass.set_bind_group(0, &slot.reduce_bg, &[]);
                     pass.dispatch_workgroups(x, y, 1);
                 }

@@ -737,7 +737,13 @@ impl LineParser<'_> {
                 Dtype::F32 => {
                     let v = csv::number_f32(field)
                         .ok_or_else(|| self.not_a_number(number, c, field))?;
-                    let wide = csv::number_f64(field).unwrap_or(f64::NAN);
+                    // The f64 reading is needed only to tell overflow from
+                    // `inf`, and to check counts: not on every field.
+                    let wide = if v.is_infinite() || self.exact_counts {
+                        csv::number_f64(field).unwrap_or(f64::NAN)
+                    } else {
+                        f64::from(v)
+                    };
                     if v.is_infinite() && wide.is_finite() {
                         return Err(at(format!(
                             "{}: {} overflows <f4; use --dtype f8",

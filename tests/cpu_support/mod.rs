@@ -10,9 +10,11 @@
 //!   of 10⁻⁶·(4·A + |D|)/T, A the tilt amplitude and |D| = |ω0|·T the drift
 //!   per period: the f32 block sums err by ≲ 7·10⁻⁷ of Σ|θ(t+2h) − θ(t)|,
 //!   and those terms are at most 4A + |D|.
-//! - Fit residual: 0.05 µrad or 10⁻⁴ relative (it is a square root of a
-//!   difference that cancels to ~0 for noise-free data, so its error is the
-//!   square root of the sums' error).
+//! - Fit residual: the larger of 0.05 µrad, 10⁻⁴ relative, and
+//!   2·√(10⁻⁶·Σy²/count): the residual is √((Σy² − fit)/count), a difference
+//!   that cancels to ~0 for clean data, so an error of ε relative in the
+//!   f32-accumulated Σy² (≲ 10⁻⁶) becomes √(ε·Σy²/count) in the residual —
+//!   ~10⁻³ of the signal's rms for data that fits perfectly.
 //! - Invalid counts: equal; the other statistics only where both are valid.
 #![allow(dead_code)]
 
@@ -304,8 +306,9 @@ pub fn compare(case: &Case, plan: &Plan, want: &[RevStats], got: &[RevStats], wh
             a - b
         );
         let (a, b) = (rw.residual_urad, rg.residual_urad);
+        let cancel = 2.0 * (1e-6 * w.sum_y2 / n).sqrt() * 1e6;
         assert!(
-            a.is_nan() && b.is_nan() || (a - b).abs() <= 0.05f64.max(1e-4 * a.abs()),
+            a.is_nan() && b.is_nan() || (a - b).abs() <= 0.05f64.max(1e-4 * a.abs()).max(cancel),
             "{}: residual {a} vs {b} µrad",
             at()
         );

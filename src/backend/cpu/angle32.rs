@@ -20,8 +20,10 @@
 //!   of the signal itself.
 //! - Fractional lags: `θ(j+u) − θ(j) = −w₀·d[j−1] + (w₂+w₃)·d[j] + w₃·d[j+1]`
 //!   with the per-sample steps `d[k] = wrap(θ[k+1] − θ[k])` (the reference's
-//!   cubic Lagrange form, written on differences from the base θ[j]). These
-//!   terms are added to `lo` in f32: error ≤ 2⁻²⁴ of one sample step.
+//!   cubic Lagrange form, written on differences from the base θ[j]); each
+//!   step is the exact wrapped pair rounded once, and the terms are added to
+//!   `lo` in f32: error ≲ 2·2⁻²⁴ of one sample step (10⁻⁹ rad at 0.1 rad
+//!   per sample).
 //! - Sums: f32 lanes over blocks of at most [`BLOCK`] window starts
 //!   (≤ 8 additions per lane), reduced pairwise (≤ 4 more) and flushed to
 //!   f64. A block sum of same-signed terms (the rate offset under a drift)
@@ -172,17 +174,14 @@ fn two_diff<S: Simd, const WRAP: bool>(s: S, a: S::V, b: S::V, w: Wrap32) -> (S:
     }
 }
 
-/// `wrap(a − b)` rounded once (the per-sample steps of the interpolation).
+/// `wrap(a − b)` rounded once (the per-sample steps of the interpolation):
+/// the exact pair of [`two_diff`], summed. (Rounding `a − b` first would
+/// carry the error of the unwrapped difference, up to 2⁻²⁴·2π, into a step
+/// across ±π.)
 #[inline(always)]
 fn step<S: Simd, const WRAP: bool>(s: S, a: S::V, b: S::V, w: Wrap32) -> S::V {
-    let d = s.sub(a, b);
-    if WRAP {
-        let magic = s.splat(ROUND_MAGIC);
-        let k = s.sub(s.mul_add(d, s.splat(w.inv), magic), magic);
-        s.mul_add(k, s.splat(w.neg_lo), s.mul_add(k, s.splat(w.neg_hi), d))
-    } else {
-        d
-    }
+    let (hi, lo) = two_diff::<S, WRAP>(s, a, b, w);
+    s.add(hi, lo)
 }
 
 /// Lanes of the token `_s`.

@@ -1,0 +1,60 @@
+//! Wrap-heavy data: a rate offset fast enough that most revolutions' windows
+//! cross ±π (DESIGN §3: the naive f32 wrap misses such revolutions by
+//! ~0.2 µrad). The f32 kernel's exact wrapped differences must agree with
+//! the reference's per-sample unwrap at the usual tolerance (`cpu_support`).
+//! Condition of both (METHOD §7): |θ(t+h) − θ(t)| < π, so the drift per half
+//! period is kept at 0.7π.
+
+mod cpu_support;
+
+use cpu_support::{Buffer, Case, LAYOUTS, channels, check};
+use spinoff::npy::Dtype;
+
+/// A case whose angle drifts by 0.7π per half period.
+fn wrap_heavy(n: f64, len: usize) -> Case {
+    let mut case = Case::new(100.0 / n, len);
+    let period = n / 100.0;
+    case.drift = 0.7 * std::f64::consts::PI / (period / 2.0);
+    case.amplitude = 300e-6;
+    case
+}
+
+/// The fraction of revolutions whose footprint holds a ±π wrap.
+fn wrapped_fraction(case: &Case) -> f64 {
+    let buffer = Buffer::build(case);
+    let (channels, plans) = channels(case, &buffer);
+    let (c, p) = (&channels[0], &plans[0]);
+    let wraps = p
+        .revolutions
+        .iter()
+        .filter(|r| (r.footprint.0..r.footprint.1).any(|i| (c.raw(i + 1) - c.raw(i)).abs() * c.scale_to_rad > 3.0))
+        .count();
+    wraps as f64 / p.revolutions.len() as f64
+}
+
+#[test]
+fn most_revolutions_wrap_and_still_agree() {
+    for n in [4.0, 6.0, 50.0, 51.0, 50.6, 2000.0, 333.3] {
+        let revs = if n > 1000.0 { 6 } else { 40 };
+        for layout in LAYOUTS {
+            for sign in [1.0, -1.0] {
+                let mut case = wrap_heavy(n, (n * revs as f64) as usize + 17);
+                case.layout = layout;
+                case.gyros = vec![(sign * 100.0 / n, 77.0), (-sign * 100.0 / n, 5.0)];
+                assert!(wrapped_fraction(&case) > 0.5, "n = {n}: the data should be wrap-heavy");
+                check(&case);
+            }
+        }
+    }
+}
+
+#[test]
+fn wrap_heavy_in_every_dtype() {
+    for dtype in [Dtype::F32, Dtype::F64, Dtype::I32, Dtype::I16] {
+        for n in [50.0, 49.0, 123.4] {
+            let mut case = wrap_heavy(n, (n * 30.0) as usize);
+            case.dtype = dtype;
+            check(&case);
+        }
+    }
+}
