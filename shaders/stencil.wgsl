@@ -220,19 +220,21 @@ fn reduce_serial(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocatio
         return;
     }
     let item = items[index];
-    var yc = 0.0;
-    var ys = 0.0;
+    // Compensated (hi, lo) sums: a sequential f32 sum of 256 terms would
+    // otherwise err by up to 256 roundings.
+    var yc = vec2<f32>(0.0, 0.0);
+    var ys = vec2<f32>(0.0, 0.0);
     var y2 = 0.0;
     var rate = vec2<f32>(0.0, 0.0);
     for (var k = 0u; k < item.count; k = k + 1u) {
         let s = stencil(item.start + k);
         let t = trig[item.table_offset + k];
-        yc = yc + s.y * t.x;
-        ys = ys + s.y * t.y;
+        yc = df_add(yc, vec2<f32>(s.y * t.x, 0.0));
+        ys = df_add(ys, vec2<f32>(s.y * t.y, 0.0));
         y2 = y2 + s.y * s.y;
         rate = df_add(rate, s.rate);
     }
-    partials[index] = Partial(yc, ys, y2, rate.x, rate.y);
+    partials[index] = Partial(collapse(yc), collapse(ys), y2, rate.x, rate.y);
 }
 
 @compute @workgroup_size(256)

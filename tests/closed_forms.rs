@@ -11,6 +11,9 @@ use spinoff::recording::Channel;
 
 const FS: f64 = 100.0;
 
+/// A named test signal θ(t).
+type Signal<'a> = (&'a str, Box<dyn Fn(f64) -> f64>);
+
 /// Rotation rates giving integer lags (n = 50, 200: h whole), an odd n (h
 /// half-integer, 2h whole: n = 25 at 4 Hz) and fully fractional lags
 /// (n = 333.3…, 71.4…).
@@ -70,7 +73,7 @@ fn constants_ramps_and_half_period_signals_give_zero() {
         let len = (3.0 * n) as usize + 8;
         let p = plan(f, len);
         let w2 = 2.0 * std::f64::consts::TAU * f.abs(); // second harmonic: period T/2
-        let signals: [(&str, Box<dyn Fn(f64) -> f64>); 4] = [
+        let signals: [Signal; 4] = [
             ("constant", Box::new(|_| 0.7)),
             ("ramp", Box::new(|t| 0.3 - 0.05 * t)),
             (

@@ -58,11 +58,11 @@ fn mean_and_wobble(t: &[f64], v: &[f64], omega: f64) -> (f64, f64) {
     let mut atb = [0.0f64; 3];
     for (&ti, &vi) in t.iter().zip(v) {
         let row = [1.0, (omega * ti).cos(), (omega * ti).sin()];
-        for r in 0..3 {
-            for c in 0..3 {
-                ata[r][c] += row[r] * row[c];
+        for ((ata_r, atb_r), &x) in ata.iter_mut().zip(atb.iter_mut()).zip(&row) {
+            for (a, &y) in ata_r.iter_mut().zip(&row) {
+                *a += x * y;
             }
-            atb[r] += row[r] * vi;
+            *atb_r += x * vi;
         }
     }
     match solve3(ata, atb) {

@@ -66,7 +66,8 @@
 //!   at |θ| = 3.5·10⁴ rad, far past any chunk's drift.
 //!
 //! Sums: `Σ y·cos βk` in f32 over at most 1024 terms (4 per thread, then a
-//! 256-way tree): relative error ≤ 12·2⁻²⁴ of `Σ|y|`, plus 2⁻²⁵·Σ|y| from the
+//! 256-way tree; or, in [`Reduction::Thread`], 256 terms summed with TwoSum
+//! compensation): relative error ≤ 12·2⁻²⁴ of `Σ|y|`, plus 2⁻²⁵·Σ|y| from the
 //! f32 weights; partials add in f64. The tilt `C ≈ (2/n)Σ y cos φ` so errs by
 //! ≤ (4/π)·(max|δy| + 10⁻⁶·max|y|): 10⁻¹⁰ rad for a 100 µrad signal. The rate
 //! sums are reduced in double-f32 (TwoSum at every step): relative 2⁻⁴⁰.

@@ -77,15 +77,17 @@ impl Case {
 
     /// Radians per stored unit.
     pub fn scale(&self) -> f64 {
+        // An unwrapped angle stored as counts must fit its integer type.
+        let excursion = 0.4 + 0.37 * self.gyros.len() as f64 + self.drift.abs() * self.len as f64 / self.sample_rate_hz + 0.01;
+        let span = if self.wrap { std::f64::consts::PI + 0.01 } else { excursion };
         match (self.dtype, self.quantity) {
             (Dtype::F32 | Dtype::F64, _) => 1.0,
-            // Angle counts: i16 must hold ±π (and an unwrapped excursion).
-            (Dtype::I16, Quantity::Angle) => 1.2e-4,
-            (Dtype::I32, Quantity::Angle) => 3.0e-9,
-            (Dtype::I16, Quantity::Rate) => 2e-5,
+            (Dtype::I16, Quantity::Angle) => 1.2e-4f64.max(span / 32000.0),
+            (Dtype::I32, Quantity::Angle) => 3.0e-9f64.max(span / 2.0e9),
+            (Dtype::I16, Quantity::Rate) => 2e-5f64.max((self.drift.abs() + 0.1) / 30000.0),
             (Dtype::I32, Quantity::Rate) => 1e-9,
-            (Dtype::I16, Quantity::DeltaAngle) => 2e-7,
-            (Dtype::I32, Quantity::DeltaAngle) => 1e-11,
+            (Dtype::I16, Quantity::DeltaAngle) => 2e-7f64.max((self.drift.abs() + 0.1) / self.sample_rate_hz / 30000.0),
+            (Dtype::I32, Quantity::DeltaAngle) => 1e-11f64.max((self.drift.abs() + 0.1) / self.sample_rate_hz / 2.0e9),
         }
     }
 

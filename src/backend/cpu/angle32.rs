@@ -36,10 +36,35 @@
 use super::simd::{Scalar, Simd};
 use super::tables::{PhaseTable, Rotation};
 use crate::plan::{Lag, Plan, Revolution};
-use crate::stats::RevStats;
+use super::Sink;
 
 /// Window starts summed in f32 before a flush to f64 (a multiple of every `LANES`).
 pub const BLOCK: usize = 64;
+
+/// The compact form (one rounded f32 per difference, no low parts) is used
+/// for a span of whole even `n` when every |D| ≤ this bound (rad). Its error,
+/// ≤ 2⁻²⁴·|D| per difference, then moves the least-squares tilt by at most
+/// 2⁻²⁴·max|D| ≤ 10⁻⁹ rad (a tenth of the target) and the rate sums by
+/// 6·10⁻⁸ relative. It covers rate offsets up to ~0.07 rad/s at 2 rotations/s
+/// (any gyro's bias); faster drifts, wrap-heavy data and fractional lags use
+/// the exact pairs.
+pub const COMPACT_LIMIT_RAD: f64 = 1e-9 * 16_777_216.0;
+
+/// Readable (never written, possibly stale) entries after the difference
+/// arrays, so that a revolution's last partial vector loads a whole vector;
+/// its extra lanes are cleared with a bit mask (stale NaN included).
+const TAIL_PAD: usize = 16;
+
+/// Lane masks: `MASK[16 − r..]` starts with r all-ones lanes, then zeros.
+static MASK: [u32; 32] = {
+    let mut m = [0u32; 32];
+    let mut i = 0;
+    while i < 16 {
+        m[i] = u32::MAX;
+        i += 1;
+    }
+    m
+};
 
 /// `1.5·2²³`: adding and subtracting it rounds an f32 of magnitude < 2²² to an integer.
 const ROUND_MAGIC: f32 = 12_582_912.0;
@@ -241,8 +266,10 @@ pub fn all_finite<S: Simd>(s: S, x: &[f32]) -> bool {
 
 /// Stage 1: the exact differences for the `count` window starts `0..count`
 /// of `x` (x[0] is the first sample of the span's footprint).
+///
+/// Returns whether the compact form was used (see [`COMPACT_LIMIT_RAD`]).
 #[inline(always)]
-fn differences<S: Simd>(s: S, k: &Angle32, x: &[f32], count: usize, b: &mut Buffers) {
+fn differences<S: Simd>(s: S, k: &Angle32, x: &[f32], count: usize, b: &mut Buffers) -> bool {
     match k.wrap {
         Some(_) => differences_for::<S, true>(s, k, x, count, b),
         None => differences_for::<S, false>(s, k, x, count, b),
@@ -272,6 +299,50 @@ unsafe fn even_body<S: Simd, const WRAP: bool>(s: S, p: Ptrs, w1: usize, w: Wrap
         s.store_ptr(p.d1h.add(i), hi);
         s.store_ptr(p.d1l.add(i), lo);
     }
+}
+
+/// Even lags, compact form, one vector at `i`: D1 = wrap(x[i+h] − x[i])
+/// rounded once; returns |D1| for the span's bound. With a wrap (k = ±1)
+/// and a small D both samples lie near ±P/2, so `a − k·H_hi` and
+/// `b + k·H_hi` (H = P/2 split in f32) are exact by Sterbenz and their
+/// difference rounds at the spacing of D: the unwrapped `a − b` ≈ ±P is
+/// never rounded into the result (DESIGN §3's split-π form).
+///
+/// # Safety
+/// As [`even_body`], for `d1h` only.
+#[inline(always)]
+unsafe fn compact_body<S: Simd, const WRAP: bool>(s: S, p: Ptrs, w1: usize, w: Wrap32, i: usize) -> S::V {
+    // SAFETY: forwarded from the caller's contract.
+    unsafe {
+        let (a, b) = (s.load_ptr(p.x.add(i + w1)), s.load_ptr(p.x.add(i)));
+        let d = if WRAP {
+            let magic = s.splat(ROUND_MAGIC);
+            let k = s.sub(s.mul_add(s.sub(a, b), s.splat(w.inv), magic), magic);
+            let half_hi = s.splat(0.5 * w.neg_hi);
+            let t = s.mul_add(k, half_hi, a);
+            let u = s.sub(b, s.mul(k, half_hi));
+            s.mul_add(k, s.splat(w.neg_lo), s.sub(t, u))
+        } else {
+            s.sub(a, b)
+        };
+        s.store_ptr(p.d1h.add(i), d);
+        s.and(d, s.splat(f32::from_bits(0x7fff_ffff)))
+    }
+}
+
+/// A quick estimate of max |D| (stored unit) from every 61st window start,
+/// to skip the compact pass where it would fail anyway.
+fn sampled_bound(x: &[f32], w1: usize, n: usize, wrap: Option<Wrap32>) -> f32 {
+    let mut m = 0.0f32;
+    for i in (0..n).step_by(61) {
+        let d = x[i + w1] - x[i];
+        let d = match wrap {
+            Some(w) => d + w.neg_hi * (d * w.inv).round(),
+            None => d,
+        };
+        m = m.max(d.abs());
+    }
+    m
 }
 
 /// One vector of per-sample steps at `i`.
@@ -325,7 +396,7 @@ unsafe fn frac_body<S: Simd, const WRAP: bool, const FULL_FRAC: bool>(
 }
 
 #[inline(always)]
-fn differences_for<S: Simd, const WRAP: bool>(s: S, k: &Angle32, x: &[f32], count: usize, b: &mut Buffers) {
+fn differences_for<S: Simd, const WRAP: bool>(s: S, k: &Angle32, x: &[f32], count: usize, b: &mut Buffers) -> bool {
     let (w1, w2) = (k.w1, k.w2);
     let w = k.wrap.unwrap_or(Wrap32 {
         inv: 0.0,
@@ -346,11 +417,32 @@ fn differences_for<S: Simd, const WRAP: bool>(s: S, k: &Angle32, x: &[f32], coun
             let n = count + w1;
             // The loads reach x[n − 1 + h] = x[count − 1 + 2h]: inside x.
             assert!(n + w1 <= x.len());
-            p.d1h = sized(&mut b.d1h, n).as_mut_ptr();
-            p.d1l = sized(&mut b.d1l, n).as_mut_ptr();
+            p.d1h = sized(&mut b.d1h, n + TAIL_PAD).as_mut_ptr();
+            // First the compact form, bounding |D| on the way (unless a
+            // sample already shows it will not do).
+            let likely = f64::from(sampled_bound(x, w1, n, k.wrap)) * k.scale <= COMPACT_LIMIT_RAD;
+            let mut bound = s.splat(if likely { 0.0 } else { f32::INFINITY });
+            let mut bound1 = 0.0f32;
             // SAFETY: `for_each_vector` keeps i + LANES ≤ n: the loads end at
-            // n − 1 + h < x.len() (asserted), the stores inside d1h[..n] and
-            // d1l[..n] (sized above, borrowed by nothing else).
+            // n − 1 + h < x.len() (asserted), the stores inside d1h[..n]
+            // (sized above, borrowed by nothing else).
+            if !likely {
+            } else if n < lanes(s) {
+                for i in 0..n {
+                    bound1 = bound1.max(unsafe { compact_body::<_, WRAP>(Scalar, p, w1, w, i) });
+                }
+            } else {
+                for_each_vector!(s, n, |l, i| {
+                    let _ = l;
+                    bound = s.max(unsafe { compact_body::<_, WRAP>(s, p, w1, w, i) }, bound)
+                });
+            }
+            let bound = f64::from(s.hmax(bound).max(bound1)) * k.scale;
+            if bound <= COMPACT_LIMIT_RAD {
+                return true;
+            }
+            p.d1l = sized(&mut b.d1l, n + TAIL_PAD).as_mut_ptr();
+            // SAFETY: as above, and the stores inside d1l[..n] too.
             for_each_vector!(s, n, |l, i| unsafe { even_body::<_, WRAP>(l, p, w1, w, i) });
         }
         LagMode::HalfFrac | LagMode::BothFrac => {
@@ -362,10 +454,10 @@ fn differences_for<S: Simd, const WRAP: bool>(s: S, k: &Angle32, x: &[f32], coun
             // The window starts read x up to i + 2h_whole (+ the steps up to
             // i + reach − 1 when 2h is fractional): inside x when i < count.
             assert!(count + k.reach <= x.len() && w2 > w1 && (k.mode == LagMode::HalfFrac || k.reach == w2 + 2));
-            p.d1h = sized(&mut b.d1h, count).as_mut_ptr();
-            p.d1l = sized(&mut b.d1l, count).as_mut_ptr();
-            p.d2h = sized(&mut b.d2h, count).as_mut_ptr();
-            p.d2l = sized(&mut b.d2l, count).as_mut_ptr();
+            p.d1h = sized(&mut b.d1h, count + TAIL_PAD).as_mut_ptr();
+            p.d1l = sized(&mut b.d1l, count + TAIL_PAD).as_mut_ptr();
+            p.d2h = sized(&mut b.d2h, count + TAIL_PAD).as_mut_ptr();
+            p.d2l = sized(&mut b.d2l, count + TAIL_PAD).as_mut_ptr();
             // SAFETY: i + LANES ≤ count: x reads end at count − 1 + 2h_whole <
             // x.len(); step reads at count + h_whole ≤ nsteps − 1 (HalfFrac: 2h
             // whole ≥ h_whole + 2) or count + 2h_whole ≤ nsteps − 1 (BothFrac:
@@ -377,11 +469,13 @@ fn differences_for<S: Simd, const WRAP: bool>(s: S, k: &Angle32, x: &[f32], coun
             }
         }
     }
+    false
 }
 
 /// The four difference arrays of a span, viewed from one revolution's first window start.
 #[derive(Clone, Copy)]
 struct View<'a> {
+    compact: bool,
     d1h: &'a [f32],
     d1l: &'a [f32],
     d2h: &'a [f32],
@@ -389,15 +483,24 @@ struct View<'a> {
 }
 
 impl<'a> View<'a> {
-    fn new(k: &Angle32, b: &'a Buffers) -> View<'a> {
+    fn new(k: &Angle32, b: &'a Buffers, compact: bool) -> View<'a> {
         match k.mode {
+            LagMode::Even if compact => View {
+                compact,
+                d1h: &b.d1h,
+                d1l: &b.d1h,
+                d2h: &b.d1h[k.w1..],
+                d2l: &b.d1h[k.w1..],
+            },
             LagMode::Even => View {
+                compact,
                 d1h: &b.d1h,
                 d1l: &b.d1l,
                 d2h: &b.d1h[k.w1..],
                 d2l: &b.d1l[k.w1..],
             },
             _ => View {
+                compact,
                 d1h: &b.d1h,
                 d1l: &b.d1l,
                 d2h: &b.d2h,
@@ -408,6 +511,7 @@ impl<'a> View<'a> {
 
     fn at(&self, o: usize) -> View<'a> {
         View {
+            compact: self.compact,
             d1h: &self.d1h[o..],
             d1l: &self.d1l[o..],
             d2h: &self.d2h[o..],
@@ -418,71 +522,107 @@ impl<'a> View<'a> {
     /// `4y` at window start `i`, in f64 from the exact parts (for the picks).
     fn y4(&self, i: usize) -> f64 {
         let f = f64::from;
-        (f(self.d2h[i]) - f(self.d1h[i])) + (f(self.d2l[i]) - f(self.d1l[i]))
+        if self.compact {
+            f(self.d2h[i]) - f(self.d1h[i])
+        } else {
+            (f(self.d2h[i]) - f(self.d1h[i])) + (f(self.d2l[i]) - f(self.d1l[i]))
+        }
     }
 }
 
-/// One vector of the reduction at `j`: `acc += [y₄·c, y₄·s, y₄², D1 + D2]`.
+/// One vector of the reduction at `j`: `acc += [y₄·c, y₄·s, y₄², D1 + D2]`,
+/// with the lanes outside `mask` cleared when `MASKED`.
 ///
 /// # Safety
 /// The four arrays of `v` and the tables readable at `j .. j + LANES`.
 #[inline(always)]
-unsafe fn accumulate<S: Simd>(s: S, acc: &mut [S::V; 4], v: &View<'_>, c: *const f32, sn: *const f32, j: usize) {
+unsafe fn accumulate<S: Simd, const MASKED: bool, const COMPACT: bool>(
+    s: S,
+    acc: &mut [S::V; 4],
+    v: &View<'_>,
+    c: *const f32,
+    sn: *const f32,
+    j: usize,
+    mask: S::V,
+) {
     // SAFETY: forwarded from the caller's contract.
     unsafe {
         let (h1, h2) = (s.load_ptr(v.d1h.as_ptr().add(j)), s.load_ptr(v.d2h.as_ptr().add(j)));
-        let (l1, l2) = (s.load_ptr(v.d1l.as_ptr().add(j)), s.load_ptr(v.d2l.as_ptr().add(j)));
-        let y = s.add(s.sub(h2, h1), s.sub(l2, l1));
+        let (mut y, mut r) = if COMPACT {
+            (s.sub(h2, h1), s.add(h1, h2))
+        } else {
+            let (l1, l2) = (s.load_ptr(v.d1l.as_ptr().add(j)), s.load_ptr(v.d2l.as_ptr().add(j)));
+            // The low parts matter in the rate sum too: without them a
+            // tilt-dominated D would leave 2⁻²⁴·|D| per term in a sum that
+            // should nearly cancel.
+            (s.add(s.sub(h2, h1), s.sub(l2, l1)), s.add(s.add(h1, h2), s.add(l1, l2)))
+        };
+        if MASKED {
+            y = s.and(y, mask);
+            r = s.and(r, mask);
+        }
         acc[0] = s.mul_add(y, s.load_ptr(c.add(j)), acc[0]);
         acc[1] = s.mul_add(y, s.load_ptr(sn.add(j)), acc[1]);
         acc[2] = s.mul_add(y, y, acc[2]);
-        // The low parts matter here: without them a tilt-dominated D would
-        // leave 2⁻²⁴·|D| per term in a sum that should nearly cancel.
-        acc[3] = s.add(acc[3], s.add(s.add(h1, h2), s.add(l1, l2)));
+        acc[3] = s.add(acc[3], r);
     }
 }
 
-/// Stage 2: the sums of `len` window starts from `v`, weighted by the tables from j = 0.
+/// Stage 2: the sums of `len` window starts from `v`, weighted by the tables
+/// from j = 0. The arrays must stay readable one vector past `len`
+/// ([`TAIL_PAD`]; the tables are zero-padded).
 #[inline(always)]
 fn revolution_sums<S: Simd>(s: S, v: &View<'_>, c: &[f32], sn: &[f32], len: usize) -> [f64; 4] {
+    if v.compact {
+        revolution_sums_for::<S, true>(s, v, c, sn, len)
+    } else {
+        revolution_sums_for::<S, false>(s, v, c, sn, len)
+    }
+}
+
+#[inline(always)]
+fn revolution_sums_for<S: Simd, const COMPACT: bool>(s: S, v: &View<'_>, c: &[f32], sn: &[f32], len: usize) -> [f64; 4] {
+    let padded = len.next_multiple_of(S::LANES);
     assert!(
-        len <= v.d1h.len().min(v.d1l.len()).min(v.d2h.len()).min(v.d2l.len()) && len <= c.len().min(sn.len())
+        padded <= v.d1h.len().min(v.d1l.len()).min(v.d2h.len()).min(v.d2l.len())
+            && padded <= c.len().min(sn.len())
+            && S::LANES <= 16
     );
     let (cp, sp) = (c.as_ptr(), sn.as_ptr());
+    let ones = s.splat(f32::from_bits(u32::MAX));
     let mut out = [0.0f64; 4];
     let mut j = 0;
-    let body_end = len - len % S::LANES;
-    while j < body_end {
-        let block_end = (j + BLOCK).min(body_end);
+    while j < padded {
+        let block_end = (j + BLOCK).min(padded);
         // Two accumulator sets: twice the independent FMA chains.
         let mut a = [s.splat(0.0); 4];
         let mut b = [s.splat(0.0); 4];
-        while j + 2 * S::LANES <= block_end {
+        while j + 2 * S::LANES <= block_end && j + 2 * S::LANES <= len {
             // SAFETY: j + 2·LANES ≤ len ≤ every array's length (asserted).
             unsafe {
-                accumulate(s, &mut a, v, cp, sp, j);
-                accumulate(s, &mut b, v, cp, sp, j + S::LANES);
+                accumulate::<S, false, COMPACT>(s, &mut a, v, cp, sp, j, ones);
+                accumulate::<S, false, COMPACT>(s, &mut b, v, cp, sp, j + S::LANES, ones);
             }
             j += 2 * S::LANES;
         }
-        if j < block_end {
-            // SAFETY: j + LANES ≤ block_end ≤ len (blocks hold whole vectors).
-            unsafe { accumulate(s, &mut a, v, cp, sp, j) };
+        while j < block_end {
+            let rem = len - j;
+            // SAFETY: j + LANES ≤ padded ≤ every array's length (asserted);
+            // MASK[16 − r .. 16 − r + LANES] lies inside MASK (LANES ≤ 16).
+            unsafe {
+                if rem >= S::LANES {
+                    accumulate::<S, false, COMPACT>(s, &mut a, v, cp, sp, j, ones);
+                } else {
+                    let m = s.load_ptr(MASK.as_ptr().add(16 - rem).cast::<f32>());
+                    accumulate::<S, true, COMPACT>(s, &mut a, v, cp, sp, j, m);
+                }
+            }
             j += S::LANES;
         }
         let sum = [s.add(a[0], b[0]), s.add(a[1], b[1]), s.add(a[2], b[2]), s.add(a[3], b[3])];
         for (o, r) in out.iter_mut().zip(s.reduce4(sum)) {
             *o += r;
         }
-    }
-    let mut acc = [0.0f32; 4];
-    while j < len {
-        // SAFETY: j < len ≤ every array's length (asserted).
-        unsafe { accumulate(Scalar, &mut acc, v, cp, sp, j) };
-        j += 1;
-    }
-    for (o, r) in out.iter_mut().zip(acc) {
-        *o += f64::from(r);
     }
     out
 }
@@ -498,12 +638,12 @@ pub fn span<S: Simd>(
     base: usize,
     revs: &[Revolution],
     b: &mut Buffers,
-    out: &mut Vec<RevStats>,
+    out: &mut Sink<'_>,
 ) {
     let count = x.len() - k.reach;
-    differences(s, k, x, count, b);
+    let compact = differences(s, k, x, count, b);
     let finite = all_finite(s, x);
-    let view = View::new(k, b);
+    let view = View::new(k, b, compact);
     let mut rotation = Rotation::default();
     for rev in revs {
         let o = rev.start - base;

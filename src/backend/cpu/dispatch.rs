@@ -10,7 +10,7 @@
 use serde::Serialize;
 
 use super::simd::Portable;
-use super::{Job, Scratch, Task, TaskOutput, run_task};
+use super::{Job, Scratch, Sink, Task, run_task};
 
 /// An instruction-set path of the CPU kernels.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
@@ -77,33 +77,33 @@ impl SimdPath {
 }
 
 /// Runs one task on `path`, which the caller has checked is available.
-pub(super) fn run(path: SimdPath, jobs: &[Job<'_>], task: &Task, scratch: &mut Scratch) -> TaskOutput {
+pub(super) fn run(path: SimdPath, jobs: &[Job<'_>], task: &Task, scratch: &mut Scratch, sinks: &mut [Sink<'_>]) {
     match path {
         #[cfg(target_arch = "x86_64")]
         SimdPath::Avx512 => match super::simd::Avx512::new() {
             // SAFETY: the token exists, so AVX-512F, AVX2 and FMA were
             // detected on this CPU: the features `avx512` enables are present.
-            Some(t) => unsafe { avx512(t, jobs, task, scratch) },
-            None => run_task(Portable, jobs, task, scratch),
+            Some(t) => unsafe { avx512(t, jobs, task, scratch, sinks) },
+            None => run_task(Portable, jobs, task, scratch, sinks),
         },
         #[cfg(target_arch = "x86_64")]
         SimdPath::Avx2 => match super::simd::Avx2::new() {
             // SAFETY: the token exists, so AVX2 and FMA were detected.
-            Some(t) => unsafe { avx2(t, jobs, task, scratch) },
-            None => run_task(Portable, jobs, task, scratch),
+            Some(t) => unsafe { avx2(t, jobs, task, scratch, sinks) },
+            None => run_task(Portable, jobs, task, scratch, sinks),
         },
-        _ => run_task(Portable, jobs, task, scratch),
+        _ => run_task(Portable, jobs, task, scratch, sinks),
     }
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx2,fma")]
-fn avx512(t: super::simd::Avx512, jobs: &[Job<'_>], task: &Task, scratch: &mut Scratch) -> TaskOutput {
-    run_task(t, jobs, task, scratch)
+fn avx512(t: super::simd::Avx512, jobs: &[Job<'_>], task: &Task, scratch: &mut Scratch, sinks: &mut [Sink<'_>]) {
+    run_task(t, jobs, task, scratch, sinks)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-fn avx2(t: super::simd::Avx2, jobs: &[Job<'_>], task: &Task, scratch: &mut Scratch) -> TaskOutput {
-    run_task(t, jobs, task, scratch)
+fn avx2(t: super::simd::Avx2, jobs: &[Job<'_>], task: &Task, scratch: &mut Scratch, sinks: &mut [Sink<'_>]) {
+    run_task(t, jobs, task, scratch, sinks)
 }

@@ -31,6 +31,7 @@ pub mod simd;
 pub mod tables;
 pub mod wide;
 
+use std::mem::MaybeUninit;
 use std::ops::Range;
 use std::sync::atomic::{AtomicU64, Ordering};
 
@@ -114,13 +115,85 @@ impl CpuBackend {
         scratch: &mut Scratch,
     ) -> Result<Vec<RevStats>> {
         let jobs = [Job::new(*channel, plan)?];
-        let mut out = vec![Vec::new()];
-        for task in tasks(&jobs) {
-            for (g, stats) in dispatch::run(self.path, &jobs, &task, scratch) {
-                out[g].extend(stats);
-            }
+        let tasks = tasks(&jobs);
+        let mut outputs = Outputs::new(&jobs);
+        let mut full = true;
+        for (task, mut sinks) in tasks.iter().zip(outputs.sinks(&tasks)) {
+            dispatch::run(self.path, &jobs, task, scratch, &mut sinks);
+            full &= sinks.iter().all(Sink::is_full);
         }
-        Ok(out.pop().unwrap_or_default())
+        Ok(outputs.finish(&jobs, full).pop().unwrap_or_default())
+    }
+}
+
+/// Where a task writes its statistics: its part of the final per-gyro
+/// vectors, filled in order (no intermediate vectors, no copies).
+pub struct Sink<'a> {
+    slots: &'a mut [MaybeUninit<RevStats>],
+    filled: usize,
+}
+
+impl<'a> Sink<'a> {
+    fn new(slots: &'a mut [MaybeUninit<RevStats>]) -> Sink<'a> {
+        Sink { slots, filled: 0 }
+    }
+
+    /// Writes the next revolution's statistics (panics past the end).
+    #[inline]
+    pub fn push(&mut self, st: RevStats) {
+        self.slots[self.filled].write(st);
+        self.filled += 1;
+    }
+
+    /// Whether every slot was written.
+    fn is_full(&self) -> bool {
+        self.filled == self.slots.len()
+    }
+}
+
+/// Per gyro, vectors with room for every revolution, and a way to hand out
+/// disjoint runs of their slots.
+struct Outputs {
+    vecs: Vec<Vec<RevStats>>,
+}
+
+impl Outputs {
+    fn new(jobs: &[Job<'_>]) -> Outputs {
+        Outputs {
+            vecs: jobs.iter().map(|j| Vec::with_capacity(j.plan.revolutions.len())).collect(),
+        }
+    }
+
+    /// The slots of every task, in task order (tasks cover each gyro's
+    /// revolutions in order, each exactly once).
+    fn sinks<'a>(&'a mut self, tasks: &[Task]) -> Vec<Vec<Sink<'a>>> {
+        let mut rest: Vec<&'a mut [MaybeUninit<RevStats>]> =
+            self.vecs.iter_mut().map(|v| v.spare_capacity_mut()).collect();
+        let mut take = |g: usize, n: usize| {
+            let (head, tail) = std::mem::take(&mut rest[g]).split_at_mut(n);
+            rest[g] = tail;
+            Sink::new(head)
+        };
+        tasks
+            .iter()
+            .map(|t| match t {
+                Task::Single { gyro, revs } => vec![take(*gyro, revs.len())],
+                Task::Group { gyros, revs } => gyros.clone().zip(revs).map(|(g, r)| take(g, r.len())).collect(),
+            })
+            .collect()
+    }
+
+    /// The vectors, once every sink is full.
+    fn finish(mut self, jobs: &[Job<'_>], all_full: bool) -> Vec<Vec<RevStats>> {
+        assert!(all_full, "cpu backend: a task left revolutions unwritten");
+        for (v, j) in self.vecs.iter_mut().zip(jobs) {
+            // SAFETY: the tasks' sinks partition each vector's first
+            // `revolutions.len()` spare slots (`sinks`), and every sink was
+            // filled completely (asserted above), so all of them are
+            // initialised `RevStats` (a `Copy` type with no invariants).
+            unsafe { v.set_len(j.plan.revolutions.len()) };
+        }
+        self.vecs
     }
 }
 
@@ -216,8 +289,6 @@ impl Task {
     }
 }
 
-/// Per gyro, the statistics of a run of consecutive revolutions, in order.
-pub(crate) type TaskOutput = Vec<(usize, Vec<RevStats>)>;
 
 /// Cuts every gyro's revolutions into tasks.
 fn tasks(jobs: &[Job<'_>]) -> Vec<Task> {
@@ -279,10 +350,13 @@ fn tasks(jobs: &[Job<'_>]) -> Vec<Task> {
 }
 
 /// Splits `revs` (indices into `plan.revolutions`) into spans of about
-/// [`SPAN_STARTS`] window starts; returns each span's revolution range and
+/// [`SPAN_STARTS`] window starts (or 8h); returns each span's revolution range and
 /// footprint `(lo, hi)` (inclusive).
 fn spans(plan: &Plan, revs: Range<usize>) -> impl Iterator<Item = (Range<usize>, (usize, usize))> + '_ {
     let all = &plan.revolutions;
+    // At least four revolutions per span for long ones, so the h halo of
+    // the difference arrays costs ≤ 1/8 of the work.
+    let target = SPAN_STARTS.max(8 * plan.half.whole);
     let mut r = revs.start;
     std::iter::from_fn(move || {
         if r >= revs.end {
@@ -291,7 +365,7 @@ fn spans(plan: &Plan, revs: Range<usize>) -> impl Iterator<Item = (Range<usize>,
         let first = all[r].start;
         // A linear scan: these revolutions are read next anyway.
         let mut e = r + 1;
-        while e < revs.end && all[e].end - first <= SPAN_STARTS {
+        while e < revs.end && all[e].end - first <= target {
             e += 1;
         }
         // Footprints grow with the revolution index (each starts at most one
@@ -307,11 +381,11 @@ fn spans(plan: &Plan, revs: Range<usize>) -> impl Iterator<Item = (Range<usize>,
 
 /// Runs one task with the kernels of `s` (monomorphised per path in [`dispatch`]).
 #[inline(always)]
-fn run_task<S: Simd>(s: S, jobs: &[Job<'_>], task: &Task, sc: &mut Scratch) -> TaskOutput {
+fn run_task<S: Simd>(s: S, jobs: &[Job<'_>], task: &Task, sc: &mut Scratch, sinks: &mut [Sink<'_>]) {
     match task {
         Task::Single { gyro, revs } => {
             let job = &jobs[*gyro];
-            let mut out = Vec::with_capacity(revs.len());
+            let out = &mut sinks[0];
             for (r, (lo, hi)) in spans(job.plan, revs.clone()) {
                 let rs = &job.plan.revolutions[r];
                 match &job.kernel {
@@ -329,14 +403,13 @@ fn run_task<S: Simd>(s: S, jobs: &[Job<'_>], task: &Task, sc: &mut Scratch) -> T
                             }
                             x
                         };
-                        angle32::span(s, k, &job.table, x, lo, rs, &mut sc.narrow, &mut out);
+                        angle32::span(s, k, &job.table, x, lo, rs, &mut sc.narrow, out);
                     }
                     Kernel::Wide(k) => {
-                        wide::span(k, &job.table, &job.channel, lo, hi - lo + 1, rs, &mut sc.wide, &mut out);
+                        wide::span(k, &job.table, &job.channel, lo, hi - lo + 1, rs, &mut sc.wide, out);
                     }
                 }
             }
-            vec![(*gyro, out)]
         }
         Task::Group { gyros, revs } => {
             // The rows every member's spans need.
@@ -368,13 +441,11 @@ fn run_task<S: Simd>(s: S, jobs: &[Job<'_>], task: &Task, sc: &mut Scratch) -> T
                 }
             }
             let t = &*t;
-            let mut result = Vec::with_capacity(width);
-            for (k, (g, r)) in gyros.clone().zip(revs).enumerate() {
+            for (k, ((g, r), out)) in gyros.clone().zip(revs).zip(sinks.iter_mut()).enumerate() {
                 let job = &jobs[g];
                 let Kernel::Narrow(kernel) = &job.kernel else {
                     unreachable!("groups are only made of narrow-kernel channels")
                 };
-                let mut out = Vec::with_capacity(r.len());
                 for (rr, (lo, hi)) in spans(job.plan, r.clone()) {
                     let x = &t[k * n + lo - rows_lo..=k * n + hi - rows_lo];
                     angle32::span(
@@ -385,12 +456,10 @@ fn run_task<S: Simd>(s: S, jobs: &[Job<'_>], task: &Task, sc: &mut Scratch) -> T
                         lo,
                         &job.plan.revolutions[rr],
                         &mut sc.narrow,
-                        &mut out,
+                        out,
                     );
                 }
-                result.push((g, out));
             }
-            result
         }
     }
 }
@@ -442,22 +511,24 @@ impl Backend for CpuBackend {
         let starts: u64 = shares.iter().sum::<u64>().max(1);
         let done = AtomicU64::new(0);
         let path = self.path;
-        let parts: Vec<TaskOutput> = tasks
-            .par_iter()
-            .zip(&shares)
-            .map_init(Scratch::new, |sc, (task, &share)| {
-                let out = dispatch::run(path, &jobs, task, sc);
+        let mut outputs = Outputs::new(&jobs);
+        let work: Vec<(&Task, u64, Vec<Sink<'_>>)> = tasks
+            .iter()
+            .zip(shares)
+            .zip(outputs.sinks(&tasks))
+            .map(|((t, share), sinks)| (t, share, sinks))
+            .collect();
+        let full = work
+            .into_par_iter()
+            .map_init(Scratch::new, |sc, (task, share, mut sinks)| {
+                dispatch::run(path, &jobs, task, sc, &mut sinks);
                 let share = share * total / starts;
                 done.fetch_add(share, Ordering::Relaxed);
                 progress.advance(share);
-                out
+                sinks.iter().all(Sink::is_full)
             })
-            .collect();
+            .reduce(|| true, |a, b| a && b);
         progress.advance(total.saturating_sub(done.load(Ordering::Relaxed)));
-        let mut out: Vec<Vec<RevStats>> = plans.iter().map(|p| Vec::with_capacity(p.revolutions.len())).collect();
-        for (g, stats) in parts.into_iter().flatten() {
-            out[g].extend(stats);
-        }
-        Ok(out)
+        Ok(outputs.finish(&jobs, full))
     }
 }

@@ -43,6 +43,13 @@ pub trait Simd: Copy {
     /// `a·b + c`, fused where the instruction set has FMA. Only used where
     /// either rounding is acceptable (accumulation) or both are exact.
     fn mul_add(self, a: Self::V, b: Self::V, c: Self::V) -> Self::V;
+    /// Bitwise `a & m` (lane masks of all-ones or all-zero bits: a select
+    /// that also clears NaN, unlike a multiplication by 0).
+    fn and(self, a: Self::V, m: Self::V) -> Self::V;
+    /// Lane-wise maximum (a NaN lane yields the other operand).
+    fn max(self, a: Self::V, b: Self::V) -> Self::V;
+    /// The largest lane (NaN lanes ignored).
+    fn hmax(self, v: Self::V) -> f32;
     /// The lane sums of four vectors, each as f64 (the f32 lanes are added
     /// pairwise: log2(LANES) roundings, then converted exactly).
     fn reduce4(self, v: [Self::V; 4]) -> [f64; 4];
@@ -93,6 +100,18 @@ impl Simd for Scalar {
     fn mul_add(self, a: f32, b: f32, c: f32) -> f32 {
         // Not `f32::mul_add`: without hardware FMA that is a slow libm call.
         a * b + c
+    }
+    #[inline(always)]
+    fn max(self, a: f32, b: f32) -> f32 {
+        a.max(b)
+    }
+    #[inline(always)]
+    fn hmax(self, v: f32) -> f32 {
+        v
+    }
+    #[inline(always)]
+    fn and(self, a: f32, m: f32) -> f32 {
+        f32::from_bits(a.to_bits() & m.to_bits())
     }
     #[inline(always)]
     fn reduce4(self, v: [f32; 4]) -> [f64; 4] {
@@ -149,6 +168,18 @@ impl Simd for Portable {
     #[inline(always)]
     fn mul_add(self, a: Self::V, b: Self::V, c: Self::V) -> Self::V {
         std::array::from_fn(|l| a[l] * b[l] + c[l])
+    }
+    #[inline(always)]
+    fn and(self, a: Self::V, m: Self::V) -> Self::V {
+        std::array::from_fn(|l| f32::from_bits(a[l].to_bits() & m[l].to_bits()))
+    }
+    #[inline(always)]
+    fn max(self, a: Self::V, b: Self::V) -> Self::V {
+        std::array::from_fn(|l| a[l].max(b[l]))
+    }
+    #[inline(always)]
+    fn hmax(self, v: Self::V) -> f32 {
+        v.iter().fold(f32::NEG_INFINITY, |m, &x| m.max(x))
     }
     #[inline(always)]
     fn reduce4(self, v: [Self::V; 4]) -> [f64; 4] {
@@ -237,6 +268,24 @@ mod x86 {
             unsafe { _mm256_fmadd_ps(a, b, c) }
         }
         #[inline(always)]
+        fn and(self, a: __m256, m: __m256) -> __m256 {
+            // SAFETY: AVX detected (token).
+            unsafe { _mm256_and_ps(a, m) }
+        }
+        #[inline(always)]
+        fn max(self, a: __m256, b: __m256) -> __m256 {
+            // SAFETY: AVX detected (token). `maxps` returns the second
+            // operand when either is NaN: `b` is the running maximum.
+            unsafe { _mm256_max_ps(a, b) }
+        }
+        #[inline(always)]
+        fn hmax(self, v: __m256) -> f32 {
+            let mut a = [0.0f32; 8];
+            // SAFETY: AVX detected (token); `a` holds 8 writable f32.
+            unsafe { _mm256_storeu_ps(a.as_mut_ptr(), v) };
+            a.iter().fold(f32::NEG_INFINITY, |m, &x| m.max(x))
+        }
+        #[inline(always)]
         fn reduce4(self, v: [__m256; 4]) -> [f64; 4] {
             // SAFETY: AVX detected (token); pure register arithmetic and one
             // store into a local array of exactly 4 f64.
@@ -317,6 +366,24 @@ mod x86 {
         fn mul_add(self, a: __m512, b: __m512, c: __m512) -> __m512 {
             // SAFETY: AVX-512F detected (token).
             unsafe { _mm512_fmadd_ps(a, b, c) }
+        }
+        #[inline(always)]
+        fn max(self, a: __m512, b: __m512) -> __m512 {
+            // SAFETY: AVX-512F detected (token); NaN in `a` yields `b`.
+            unsafe { _mm512_max_ps(a, b) }
+        }
+        #[inline(always)]
+        fn hmax(self, v: __m512) -> f32 {
+            let mut a = [0.0f32; 16];
+            // SAFETY: AVX-512F detected (token); `a` holds 16 writable f32.
+            unsafe { _mm512_storeu_ps(a.as_mut_ptr(), v) };
+            a.iter().fold(f32::NEG_INFINITY, |m, &x| m.max(x))
+        }
+        #[inline(always)]
+        fn and(self, a: __m512, m: __m512) -> __m512 {
+            // SAFETY: AVX-512F detected (token); the bitwise and of the
+            // integer view (`_mm512_and_ps` needs AVX-512DQ).
+            unsafe { _mm512_castsi512_ps(_mm512_and_si512(_mm512_castps_si512(a), _mm512_castps_si512(m))) }
         }
         #[inline(always)]
         fn reduce4(self, v: [__m512; 4]) -> [f64; 4] {

@@ -22,7 +22,7 @@ use crate::manifest::Quantity;
 use crate::npy::Samples;
 use crate::plan::{Lag, Plan, Revolution};
 use crate::recording::Channel;
-use crate::stats::RevStats;
+use super::Sink;
 
 /// `1.5·2⁵²`: adding and subtracting it rounds an f64 of magnitude < 2⁵¹ to an integer.
 const ROUND_MAGIC: f64 = 6_755_399_441_055_744.0;
@@ -151,7 +151,7 @@ pub fn span(
     len: usize,
     revs: &[Revolution],
     b: &mut Buffers,
-    out: &mut Vec<RevStats>,
+    out: &mut Sink<'_>,
 ) {
     let x = sized(&mut b.x, len);
     read_f64(channel, base, x);
