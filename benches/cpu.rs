@@ -17,7 +17,10 @@ use spinoff::npy::Dtype;
 use spinoff::progress::Progress;
 
 fn env(name: &str, default: usize) -> usize {
-    std::env::var(name).ok().and_then(|v| v.parse().ok()).unwrap_or(default)
+    std::env::var(name)
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(default)
 }
 
 fn workloads(c: &mut Criterion) {
@@ -31,7 +34,8 @@ fn workloads(c: &mut Criterion) {
     let cpu = CpuBackend::new();
     backends.push(("cpu".into(), Box::new(cpu)));
     if cpu.path() != SimdPath::Portable {
-        let portable = CpuBackend::with_path(SimdPath::Portable).expect("the portable path always runs");
+        let portable =
+            CpuBackend::with_path(SimdPath::Portable).expect("the portable path always runs");
         backends.push(("cpu-portable".into(), Box::new(portable)));
     }
     // Generating a workload's data takes longer than timing it: skip those a

@@ -103,7 +103,11 @@ impl Spread {
                 runs: 0,
             };
         }
-        let median = if n % 2 == 1 { s[n / 2] } else { 0.5 * (s[n / 2 - 1] + s[n / 2]) };
+        let median = if n % 2 == 1 {
+            s[n / 2]
+        } else {
+            0.5 * (s[n / 2 - 1] + s[n / 2])
+        };
         Spread {
             median,
             min: s[0],
@@ -237,7 +241,10 @@ pub fn run_bench(opts: &BenchOptions) -> Result<BenchReport> {
         dtype: recording.npy.header().dtype,
         layout: recording.memory_layout,
         bytes,
-        samples_per_revolution: plans.first().map(|p| p.samples_per_revolution).unwrap_or(f64::NAN),
+        samples_per_revolution: plans
+            .first()
+            .map(|p| p.samples_per_revolution)
+            .unwrap_or(f64::NAN),
         revolutions: plans.iter().map(|p| p.revolutions.len()).sum(),
     };
 
@@ -276,7 +283,9 @@ pub fn run_bench(opts: &BenchOptions) -> Result<BenchReport> {
             }
             let c = process_cpu_seconds();
             let t = Instant::now();
-            let stats = b.backend().all_revolution_stats(&channels, &plans, &Progress::hidden())?;
+            let stats = b
+                .backend()
+                .all_revolution_stats(&channels, &plans, &Progress::hidden())?;
             times[k].push(t.elapsed().as_secs_f64());
             cpu_times[k].push(process_cpu_seconds() - c);
             std::hint::black_box(stats);
@@ -317,7 +326,16 @@ pub fn run_bench(opts: &BenchOptions) -> Result<BenchReport> {
         None => None,
     };
     let numpy = if opts.vs_numpy {
-        Some(numpy_peer(&manifest_path, runs, gb, &end_to_end, cpu_kernel_s, &recording, &plans, &cpu)?)
+        Some(numpy_peer(
+            &manifest_path,
+            runs,
+            gb,
+            &end_to_end,
+            cpu_kernel_s,
+            &recording,
+            &plans,
+            &cpu,
+        )?)
     } else {
         None
     };
@@ -340,7 +358,11 @@ pub fn process_cpu_seconds() -> f64 {
     // Fields after the parenthesised command name; utime and stime are 14 and 15.
     let rest = stat.rsplit_once(')').map(|(_, r)| r).unwrap_or("");
     let f: Vec<&str> = rest.split_whitespace().collect();
-    let ticks = |i: usize| f.get(i).and_then(|v| v.parse::<f64>().ok()).unwrap_or(f64::NAN);
+    let ticks = |i: usize| {
+        f.get(i)
+            .and_then(|v| v.parse::<f64>().ok())
+            .unwrap_or(f64::NAN)
+    };
     // Fields 14, 15 are at 11, 12 after the state (field 3 is index 0 here).
     (ticks(11) + ticks(12)) / 100.0
 }
@@ -366,7 +388,19 @@ fn machine(path: SimdPath) -> Machine {
     let flags = field("flags").unwrap_or_default();
     let simd_flags = flags
         .split_whitespace()
-        .filter(|f| matches!(*f, "sse4_2" | "avx" | "avx2" | "fma" | "avx512f" | "avx512vl" | "avx512dq" | "avx512bw"))
+        .filter(|f| {
+            matches!(
+                *f,
+                "sse4_2"
+                    | "avx"
+                    | "avx2"
+                    | "fma"
+                    | "avx512f"
+                    | "avx512vl"
+                    | "avx512dq"
+                    | "avx512bw"
+            )
+        })
         .map(String::from)
         .collect();
     Machine {
@@ -381,13 +415,16 @@ fn machine(path: SimdPath) -> Machine {
 /// as a subprocess when this is the `spinoff` binary, else in-process.
 fn end_to_end(manifest: &Path, work_dir: &Path, runs: usize, kernel_s: f64) -> Result<EndToEnd> {
     let out = work_dir.join("bench-results");
-    let exe = std::env::current_exe().ok().filter(|p| {
-        p.file_stem().and_then(|s| s.to_str()) == Some("spinoff")
-    });
+    let exe = std::env::current_exe()
+        .ok()
+        .filter(|p| p.file_stem().and_then(|s| s.to_str()) == Some("spinoff"));
     let mut t = Vec::new();
     let how;
     if let Some(exe) = exe {
-        how = format!("{} process --backend cpu --no-csv --no-plot --quiet (subprocess)", exe.display());
+        how = format!(
+            "{} process --backend cpu --no-csv --no-plot --quiet (subprocess)",
+            exe.display()
+        );
         for _ in 0..runs {
             let start = Instant::now();
             let status = std::process::Command::new(&exe)
@@ -402,11 +439,14 @@ fn end_to_end(manifest: &Path, work_dir: &Path, runs: usize, kernel_s: f64) -> R
                 .map_err(|e| Error::io(&exe, e))?;
             t.push(start.elapsed().as_secs_f64());
             if !status.success() {
-                return Err(Error::Usage(format!("bench: `spinoff process` failed ({status})")));
+                return Err(Error::Usage(format!(
+                    "bench: `spinoff process` failed ({status})"
+                )));
             }
         }
     } else {
-        how = "in-process: open, mmap, plan, kernel, solve, write_results without CSV and plot".into();
+        how = "in-process: open, mmap, plan, kernel, solve, write_results without CSV and plot"
+            .into();
         for _ in 0..runs {
             let start = Instant::now();
             let rec = Recording::open(manifest)?;
@@ -449,7 +489,9 @@ fn numpy_peer(
     plans: &[crate::plan::Plan],
     cpu: &CpuBackend,
 ) -> Result<NumpyTiming> {
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("benches").join("numpy_peer.py");
+    let script = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("benches")
+        .join("numpy_peer.py");
     let python = std::env::var("PYTHON").unwrap_or_else(|_| "python3".into());
     let mut secs = Vec::new();
     let mut last: Option<PeerOutput> = None;
@@ -486,7 +528,9 @@ fn numpy_peer(
             let mut worst = 0.0f64;
             for (g, (plan, st)) in plans.iter().zip(&stats).enumerate() {
                 let rows = crate::solve::gyro_rows(g as u32, plan, st, None);
-                let ours = rows.iter().filter(|r| r.complete && r.revolution >= 0 && r.valid);
+                let ours = rows
+                    .iter()
+                    .filter(|r| r.complete && r.revolution >= 0 && r.valid);
                 for (r, theirs) in ours.zip(p.tilt_urad.get(g).into_iter().flatten()) {
                     worst = worst
                         .max((r.tilt_z_uncorrected_urad - theirs[0]).abs())
@@ -628,7 +672,11 @@ pub fn synthesize(opts: &BenchOptions) -> Synthetic {
         gyro: (0..g)
             .map(|k| GyroEntry {
                 name: format!("g{k}"),
-                rotation_hz: if k % 2 == 0 { opts.rotation_hz } else { -opts.rotation_hz },
+                rotation_hz: if k % 2 == 0 {
+                    opts.rotation_hz
+                } else {
+                    -opts.rotation_hz
+                },
                 phase0_deg: (k * 37 % 360) as f64,
             })
             .collect(),
@@ -649,7 +697,8 @@ pub fn synthesize(opts: &BenchOptions) -> Synthetic {
         z ^= z >> 31;
         let noise = ((z >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 2e-6;
         let v = 0.3 + drift * t + 50e-6 * phi.cos() - 30e-6 * phi.sin() + noise;
-        ((v + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI) / scale
+        ((v + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI)
+            / scale
     };
     macro_rules! fill {
         ($t:ty, $conv:expr) => {{
@@ -701,7 +750,9 @@ pub fn generate(opts: &BenchOptions) -> Result<PathBuf> {
     manifest.data = PathBuf::from(format!("{stem}.npy"));
     let toml = manifest.to_toml();
     let fresh = std::fs::read_to_string(&manifest_path).ok().as_deref() == Some(toml.as_str())
-        && std::fs::metadata(&data_path).map(|m| m.len() > size).unwrap_or(false);
+        && std::fs::metadata(&data_path)
+            .map(|m| m.len() > size)
+            .unwrap_or(false);
     if fresh {
         return Ok(manifest_path);
     }
@@ -714,7 +765,8 @@ pub fn generate(opts: &BenchOptions) -> Result<PathBuf> {
     {
         let file = std::fs::File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
         let mut w = std::io::BufWriter::with_capacity(1 << 22, file);
-        npy::write_array(&mut w, opts.dtype, &shape, syn.data.bytes()).map_err(|e| Error::io(&tmp, e))?;
+        npy::write_array(&mut w, opts.dtype, &shape, syn.data.bytes())
+            .map_err(|e| Error::io(&tmp, e))?;
         w.flush().map_err(|e| Error::io(&tmp, e))?;
     }
     std::fs::rename(&tmp, &data_path).map_err(|e| Error::io(&data_path, e))?;
@@ -776,7 +828,9 @@ impl fmt::Display for BenchReport {
                 format!("({:.2}–{:.2})", b.gb_per_s.min, b.gb_per_s.max),
                 b.seconds.median,
                 100.0 * b.fraction_of_read_bandwidth,
-                b.speedup_vs_reference.map(|x| format!("{x:.1}×")).unwrap_or_default(),
+                b.speedup_vs_reference
+                    .map(|x| format!("{x:.1}×"))
+                    .unwrap_or_default(),
                 b.cpu_seconds.median
             )?;
         }
@@ -806,13 +860,19 @@ impl fmt::Display for BenchReport {
             )?;
             writeln!(f)?;
             if let Some(x) = n.end_to_end_speedup {
-                writeln!(f, "spinoff process (cpu) is {x:.1}× faster than the numpy peer end to end")?;
+                writeln!(
+                    f,
+                    "spinoff process (cpu) is {x:.1}× faster than the numpy peer end to end"
+                )?;
             }
             if let Some(x) = n.kernel_speedup {
                 writeln!(f, "the cpu kernel is {x:.1}× faster than the numpy peer")?;
             }
             if let Some(d) = n.max_tilt_difference_urad {
-                writeln!(f, "numpy vs cpu: largest per-revolution tilt difference {d:.2e} µrad")?;
+                writeln!(
+                    f,
+                    "numpy vs cpu: largest per-revolution tilt difference {d:.2e} µrad"
+                )?;
             }
         }
         if let Some(e) = &self.end_to_end {

@@ -49,7 +49,13 @@ fn poisoned_scratch_between_runs_changes_nothing() {
                 let want = ReferenceBackend::new().revolution_stats(c, p).unwrap();
                 scratch.poison();
                 let got = cpu.revolution_stats_with(c, p, &mut scratch).unwrap();
-                compare(case, p, &want, &got, &format!("{:?} path, dirty scratch, {case:?}", cpu.path()));
+                compare(
+                    case,
+                    p,
+                    &want,
+                    &got,
+                    &format!("{:?} path, dirty scratch, {case:?}", cpu.path()),
+                );
             }
         }
     }

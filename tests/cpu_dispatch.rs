@@ -19,7 +19,10 @@ fn env_forces_the_fallback_and_the_choice_is_reported() {
     let forced = CpuBackend::new();
     assert_eq!(forced.path(), SimdPath::Portable);
     let text = spinoff::backend::Backend::describe(&forced);
-    assert!(text.contains("portable") && text.contains("forced"), "{text}");
+    assert!(
+        text.contains("portable") && text.contains("forced"),
+        "{text}"
+    );
     let (engine, why) = Engine::select(BackendKind::Cpu).unwrap();
     assert_eq!(engine.backend().name(), "cpu");
     assert!(engine.backend().describe().contains("portable"), "{why}");

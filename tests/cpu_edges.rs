@@ -23,7 +23,10 @@ fn every_whole_lag_from_2_to_64() {
         let n = 2 * h;
         let f = 100.0 / n as f64;
         for extra in [0usize, 1, 7, 8, 9, 15, 16, 17] {
-            let mut case = Case::new(if h % 2 == 0 { f } else { -f }, len_for(n as f64, 3) + extra);
+            let mut case = Case::new(
+                if h % 2 == 0 { f } else { -f },
+                len_for(n as f64, 3) + extra,
+            );
             case.gyros[0].1 = (h * 37 % 360) as f64;
             check(&case);
         }
@@ -33,7 +36,9 @@ fn every_whole_lag_from_2_to_64() {
 #[test]
 fn fractional_lags() {
     // Odd whole n (h fractional, 2h whole) and non-integer n of every kind.
-    for n in [5.0, 7.0, 9.0, 31.0, 49.0, 51.0, 4.5, 6.25, 10.1, 33.3333, 50.7, 99.99, 127.5, 2001.3] {
+    for n in [
+        5.0, 7.0, 9.0, 31.0, 49.0, 51.0, 4.5, 6.25, 10.1, 33.3333, 50.7, 99.99, 127.5, 2001.3,
+    ] {
         for extra in [0usize, 1, 8, 17] {
             let mut case = Case::new(100.0 / n, len_for(n, 3) + extra);
             case.gyros[0].1 = n * 11.0;
@@ -102,7 +107,8 @@ fn misaligned_starts_layouts_dtypes_quantities() {
                             case.quantity = quantity;
                             case.wrap = wrap;
                             case.start_offset = offset;
-                            case.gyros = vec![(100.0 / n, 10.0), (-100.0 / n, 95.0), (100.0 / n, 181.0)];
+                            case.gyros =
+                                vec![(100.0 / n, 10.0), (-100.0 / n, 95.0), (100.0 / n, 181.0)];
                             check(&case);
                         }
                     }

@@ -12,7 +12,10 @@ use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
 use cpu_support::{Case, DTYPES, LAYOUTS, QUANTITIES, check};
 
 fn cases() -> u32 {
-    std::env::var("PROPTEST_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(48)
+    std::env::var("PROPTEST_CASES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(48)
 }
 
 #[test]
@@ -22,7 +25,10 @@ fn random_recordings_agree_with_the_reference() {
         failure_persistence: None,
         ..Config::default()
     };
-    let rng = TestRng::from_seed(RngAlgorithm::ChaCha, &cpu_support::SEED.to_le_bytes().repeat(4));
+    let rng = TestRng::from_seed(
+        RngAlgorithm::ChaCha,
+        &cpu_support::SEED.to_le_bytes().repeat(4),
+    );
     let mut runner = TestRunner::new_with_rng(config, rng);
     let strategy = (
         prop_oneof![
@@ -37,19 +43,31 @@ fn random_recordings_agree_with_the_reference() {
         (0usize..5, 1usize..4, -0.5f64..0.5, any::<u64>()),
     );
     runner
-        .run(&strategy, |(n, revs, phase, reverse, (dtype, layout, quantity, wrap), (offset, gyros, drift, seed))| {
-            let f = if reverse { -100.0 / n } else { 100.0 / n };
-            let mut case = Case::new(f, (n * revs) as usize + 5);
-            case.dtype = DTYPES[dtype];
-            case.layout = LAYOUTS[layout];
-            case.quantity = QUANTITIES[quantity];
-            case.wrap = wrap && quantity == 0;
-            case.start_offset = offset;
-            case.gyros = (0..gyros).map(|k| (if k % 2 == 0 { f } else { -f }, phase + 45.0 * k as f64)).collect();
-            case.drift = drift;
-            case.seed = seed;
-            check(&case);
-            Ok(())
-        })
+        .run(
+            &strategy,
+            |(
+                n,
+                revs,
+                phase,
+                reverse,
+                (dtype, layout, quantity, wrap),
+                (offset, gyros, drift, seed),
+            )| {
+                let f = if reverse { -100.0 / n } else { 100.0 / n };
+                let mut case = Case::new(f, (n * revs) as usize + 5);
+                case.dtype = DTYPES[dtype];
+                case.layout = LAYOUTS[layout];
+                case.quantity = QUANTITIES[quantity];
+                case.wrap = wrap && quantity == 0;
+                case.start_offset = offset;
+                case.gyros = (0..gyros)
+                    .map(|k| (if k % 2 == 0 { f } else { -f }, phase + 45.0 * k as f64))
+                    .collect();
+                case.drift = drift;
+                case.seed = seed;
+                check(&case);
+                Ok(())
+            },
+        )
         .unwrap();
 }

@@ -27,7 +27,10 @@ fn wrapped_fraction(case: &Case) -> f64 {
     let wraps = p
         .revolutions
         .iter()
-        .filter(|r| (r.footprint.0..r.footprint.1).any(|i| (c.raw(i + 1) - c.raw(i)).abs() * c.scale_to_rad > 3.0))
+        .filter(|r| {
+            (r.footprint.0..r.footprint.1)
+                .any(|i| (c.raw(i + 1) - c.raw(i)).abs() * c.scale_to_rad > 3.0)
+        })
         .count();
     wraps as f64 / p.revolutions.len() as f64
 }
@@ -41,7 +44,10 @@ fn most_revolutions_wrap_and_still_agree() {
                 let mut case = wrap_heavy(n, (n * revs as f64) as usize + 17);
                 case.layout = layout;
                 case.gyros = vec![(sign * 100.0 / n, 77.0), (-sign * 100.0 / n, 5.0)];
-                assert!(wrapped_fraction(&case) > 0.5, "n = {n}: the data should be wrap-heavy");
+                assert!(
+                    wrapped_fraction(&case) > 0.5,
+                    "n = {n}: the data should be wrap-heavy"
+                );
                 check(&case);
             }
         }

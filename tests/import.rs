@@ -604,7 +604,8 @@ fn malformed_csv_is_refused_with_the_line_number() {
 
 #[test]
 fn inconsistent_options_are_usage_errors() {
-    let cases: [(&str, fn(&mut ImportOptions)); 6] = [
+    type Case = (&'static str, fn(&mut ImportOptions));
+    let cases: [Case; 6] = [
         ("3 --rotation-hz values", |o| {
             o.rotation_hz = vec![1.0, -1.0, 2.0]
         }),

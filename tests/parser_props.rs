@@ -169,11 +169,11 @@ proptest! {
         edits in prop::collection::vec((any::<u8>(), any::<usize>(), 32u8..127), 1..6),
     ) {
         let bytes = mutate(m.to_toml().into_bytes(), &edits);
-        if let Ok(text) = std::str::from_utf8(&bytes) {
-            if let Ok(m2) = Manifest::parse(Path::new("p.toml"), text) {
-                let again = Manifest::parse(Path::new("p.toml"), &m2.to_toml()).unwrap();
-                prop_assert_eq!(again, m2);
-            }
+        if let Ok(text) = std::str::from_utf8(&bytes)
+            && let Ok(m2) = Manifest::parse(Path::new("p.toml"), text)
+        {
+            let again = Manifest::parse(Path::new("p.toml"), &m2.to_toml()).unwrap();
+            prop_assert_eq!(again, m2);
         }
     }
 }

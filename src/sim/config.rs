@@ -402,7 +402,9 @@ impl SimConfig {
 
     /// The path named in errors: the source file, or `<built-in>`.
     pub fn origin(&self) -> PathBuf {
-        self.source.clone().unwrap_or_else(|| PathBuf::from("<built-in>"))
+        self.source
+            .clone()
+            .unwrap_or_else(|| PathBuf::from("<built-in>"))
     }
 
     /// A built-in scenario.
@@ -419,7 +421,9 @@ impl SimConfig {
         match name {
             "patent-example" => {
                 // Offsets (°/h) and phases (°) chosen to differ per gyro.
-                const OFFSETS: [f64; 12] = [1.5, -2.2, 3.1, -0.8, 2.6, -1.9, 0.9, 3.4, -2.7, 1.2, -3.3, 2.0];
+                const OFFSETS: [f64; 12] = [
+                    1.5, -2.2, 3.1, -0.8, 2.6, -1.9, 0.9, 3.4, -2.7, 1.2, -3.3, 2.0,
+                ];
                 let mut gyro = Vec::new();
                 let mut pair = Vec::new();
                 for (k, hz) in PATENT_RATES_HZ.iter().enumerate() {
@@ -527,8 +531,8 @@ impl SimConfig {
         Ok(Manifest {
             data: PathBuf::from("data.npy"),
             timestamps: None,
-        timestamp_tolerance_s: None,
-        layout: self.layout,
+            timestamp_tolerance_s: None,
+            layout: self.layout,
             sample_rate_hz: self.fs()?,
             quantity: self.quantity,
             unit: self.unit,
@@ -563,14 +567,22 @@ impl SimConfig {
         let bad = |reason: String| Err(self.error(reason));
         let sensor = self.sensor_params()?;
         if let Err(reason) = sensor.check() {
-            return bad(format!("sensor `{}` with `[error_model]`: {reason}", self.sensor));
+            return bad(format!(
+                "sensor `{}` with `[error_model]`: {reason}",
+                self.sensor
+            ));
         }
         let fs = self.fs()?;
         if !(fs.is_finite() && fs > 0.0) {
-            return bad(format!("`sample_rate_hz` must be a positive number, got {fs}"));
+            return bad(format!(
+                "`sample_rate_hz` must be a positive number, got {fs}"
+            ));
         }
         if !(self.duration_s.is_finite() && self.duration_s > 0.0) {
-            return bad(format!("`duration_s` must be a positive number of seconds, got {}", self.duration_s));
+            return bad(format!(
+                "`duration_s` must be a positive number of seconds, got {}",
+                self.duration_s
+            ));
         }
         let n = self.samples()?;
         if n == 0 {
@@ -600,7 +612,11 @@ impl SimConfig {
         if self.dtype.is_integer() && self.unit != Unit::Counts {
             return bad(format!(
                 "`dtype = \"{}\"` is an integer type: it needs `unit = \"counts\"` with a `counts_scale`",
-                if self.dtype == SampleDtype::I4 { "i4" } else { "i2" }
+                if self.dtype == SampleDtype::I4 {
+                    "i4"
+                } else {
+                    "i2"
+                }
             ));
         }
         if self.wrap == Some(true) && self.quantity != Quantity::Angle {
@@ -608,7 +624,10 @@ impl SimConfig {
         }
         let site = &self.site;
         if !(site.latitude_deg.is_finite() && site.latitude_deg.abs() <= 90.0) {
-            return bad(format!("`site.latitude_deg` must lie in [-90, 90], got {}", site.latitude_deg));
+            return bad(format!(
+                "`site.latitude_deg` must lie in [-90, 90], got {}",
+                site.latitude_deg
+            ));
         }
         if !site.azimuth_deg.is_finite() {
             return bad("`site.azimuth_deg` must be a finite number".into());
@@ -682,9 +701,11 @@ impl SimConfig {
             }
         }
         // What remains (pair directions and rates) is the manifest's own rule.
-        self.manifest()?.validate(&self.origin()).map_err(|e| match e {
-            Error::Manifest { reason, .. } => self.error(reason),
-            other => other,
-        })
+        self.manifest()?
+            .validate(&self.origin())
+            .map_err(|e| match e {
+                Error::Manifest { reason, .. } => self.error(reason),
+                other => other,
+            })
     }
 }

@@ -16,7 +16,13 @@ use super::physics::wrap_pi;
 ///   interval before t = 0), as an integrating IMU counter reports it;
 /// - rate: not quantised (the quantum is an angle; integer counts quantise).
 pub fn channel_values(ch: &Channel, quantity: Quantity, quant: f64) -> Vec<f64> {
-    let q = |x: f64| if quant > 0.0 { (x / quant).round() * quant } else { x };
+    let q = |x: f64| {
+        if quant > 0.0 {
+            (x / quant).round() * quant
+        } else {
+            x
+        }
+    };
     match quantity {
         Quantity::Angle => ch.theta[1..].iter().map(|&x| q(x)).collect(),
         Quantity::DeltaAngle => ch.theta.windows(2).map(|w| q(w[1]) - q(w[0])).collect(),
@@ -44,7 +50,11 @@ impl Encoder {
             Unit::Urad => (1e6, false),
             Unit::Counts => (1.0 / counts_scale.unwrap_or(f64::NAN), true),
         };
-        Encoder { per_rad, round, wrap }
+        Encoder {
+            per_rad,
+            round,
+            wrap,
+        }
     }
 
     fn convert<T: Element>(&self, rad: f64) -> Option<T> {

@@ -129,10 +129,22 @@ pub fn generate(
     let time = |k: usize| (k as f64 - 1.0) / fs;
 
     let eps = (noise.jitter > 0.0).then(|| {
-        gauss_markov(&mut rng(seed, index, Stream::Jitter), len, noise.jitter, noise.jitter_tau, dt)
+        gauss_markov(
+            &mut rng(seed, index, Stream::Jitter),
+            len,
+            noise.jitter,
+            noise.jitter_tau,
+            dt,
+        )
     });
     let drift = (noise.drift > 0.0).then(|| {
-        gauss_markov(&mut rng(seed, index, Stream::Drift), len, noise.drift, noise.drift_tau, dt)
+        gauss_markov(
+            &mut rng(seed, index, Stream::Drift),
+            len,
+            noise.drift,
+            noise.drift_tau,
+            dt,
+        )
     });
     // inc[k]: the walk's increment over [t_{k−1}, t_k], k = 1..=n (inc[0] unused).
     let inc = (noise.arw > 0.0).then(|| {
@@ -185,9 +197,19 @@ pub fn generate(
     let mut walk = CompensatedSum::new(0.0);
     let value = |k: usize, kin: f64, drift_int: f64, walk: f64| {
         let t = time(k);
-        model.theta0 + model.deflection_term(t, phase[k]) + kin + model.bias_angle(t) + drift_int + walk
+        model.theta0
+            + model.deflection_term(t, phase[k])
+            + kin
+            + model.bias_angle(t)
+            + drift_int
+            + walk
     };
-    theta[0] = value(0, -interval(0), -0.5 * dt * (drift_at(0) + drift_at(1)), -inc_at(1));
+    theta[0] = value(
+        0,
+        -interval(0),
+        -0.5 * dt * (drift_at(0) + drift_at(1)),
+        -inc_at(1),
+    );
     theta[1] = value(1, 0.0, 0.0, 0.0);
     for k in 1..n {
         kin.add(interval(k));

@@ -31,7 +31,9 @@ use std::path::{Path, PathBuf};
 
 use rayon::prelude::*;
 
-pub use config::{ErrorModel, GyroConfig, SCENARIO_NAMES, SampleDtype, SimConfig, SiteConfig, TiltConfig};
+pub use config::{
+    ErrorModel, GyroConfig, SCENARIO_NAMES, SampleDtype, SimConfig, SiteConfig, TiltConfig,
+};
 pub use physics::{EARTH_RATE_RAD_S, GyroModel};
 pub use sensor::{SENSOR_NAMES, SensorParams};
 pub use truth::{GyroTruth, Truth};
@@ -94,7 +96,10 @@ impl SimData {
 
     /// The little-endian bytes of the array.
     pub fn le_bytes(&self) -> Cow<'_, [u8]> {
-        fn bytes<T: bytemuck::Pod, const N: usize>(v: &[T], le: impl Fn(&T) -> [u8; N]) -> Cow<'_, [u8]> {
+        fn bytes<T: bytemuck::Pod, const N: usize>(
+            v: &[T],
+            le: impl Fn(&T) -> [u8; N],
+        ) -> Cow<'_, [u8]> {
             if cfg!(target_endian = "little") {
                 Cow::Borrowed(bytemuck::cast_slice(v))
             } else {
@@ -144,13 +149,18 @@ impl Simulated {
         let truth = serde_json::to_string_pretty(&self.truth).expect("Truth always serialises");
         write_atomic(&dir.join("truth.json"), |w| w.write_all(truth.as_bytes()))?;
         let manifest_path = dir.join("manifest.toml");
-        write_atomic(&manifest_path, |w| w.write_all(self.manifest.to_toml().as_bytes()))?;
+        write_atomic(&manifest_path, |w| {
+            w.write_all(self.manifest.to_toml().as_bytes())
+        })?;
         Ok(manifest_path)
     }
 }
 
 /// Writes `path` via `path.tmp` and a rename.
-fn write_atomic(path: &Path, fill: impl FnOnce(&mut std::io::BufWriter<std::fs::File>) -> std::io::Result<()>) -> Result<()> {
+fn write_atomic(
+    path: &Path,
+    fill: impl FnOnce(&mut std::io::BufWriter<std::fs::File>) -> std::io::Result<()>,
+) -> Result<()> {
     let mut tmp = path.as_os_str().to_owned();
     tmp.push(".tmp");
     let tmp = PathBuf::from(tmp);
@@ -167,7 +177,10 @@ fn write_atomic(path: &Path, fill: impl FnOnce(&mut std::io::BufWriter<std::fs::
 /// The deterministic model and the noise of every gyro, with the random
 /// constants (θ0 where not given, the fluctuation phase) drawn from `seed`.
 pub fn gyro_models(cfg: &SimConfig) -> Result<Vec<(GyroModel, NoiseParams)>> {
-    let earth = physics::earth_rate_fixed(cfg.site.latitude_deg.to_radians(), cfg.site.azimuth_deg.to_radians());
+    let earth = physics::earth_rate_fixed(
+        cfg.site.latitude_deg.to_radians(),
+        cfg.site.azimuth_deg.to_radians(),
+    );
     let t = &cfg.tilt;
     (0..cfg.gyro.len())
         .map(|i| {
@@ -237,7 +250,12 @@ pub fn simulate(cfg: &SimConfig) -> Result<Simulated> {
 }
 
 /// Generates and encodes every gyro (in parallel) and lays the array out.
-fn run<T: Element>(cfg: &SimConfig, models: &[(GyroModel, NoiseParams)], n: usize, enc: &Encoder) -> Result<Vec<T>> {
+fn run<T: Element>(
+    cfg: &SimConfig,
+    models: &[(GyroModel, NoiseParams)],
+    n: usize,
+    enc: &Encoder,
+) -> Result<Vec<T>> {
     let fs = cfg.fs()?;
     let want_rate = cfg.quantity == Quantity::Rate;
     let channels: Vec<Vec<T>> = models

@@ -116,7 +116,10 @@ pub struct CompensatedSum {
 impl CompensatedSum {
     /// Starts at `value`.
     pub fn new(value: f64) -> Self {
-        CompensatedSum { sum: value, carry: 0.0 }
+        CompensatedSum {
+            sum: value,
+            carry: 0.0,
+        }
     }
 
     /// Adds `x`.
@@ -200,8 +203,8 @@ impl GyroModel {
         let tz_dot = -self.wobble * self.wobble_omega * ws;
         let (s, c) = phi.sin_cos();
         let u = tz.sin() * c + tx.sin() * s;
-        let u_dot = tz.cos() * tz_dot * c + tx.cos() * tx_dot * s
-            + (tx.sin() * c - tz.sin() * s) * phi_dot;
+        let u_dot =
+            tz.cos() * tz_dot * c + tx.cos() * tx_dot * s + (tx.sin() * c - tz.sin() * s) * phi_dot;
         u_dot / (1.0 - u * u).sqrt()
     }
 
@@ -263,13 +266,18 @@ impl GyroModel {
     /// The exact noise-free angle θp(t): θ0 + deflection term + kinematic
     /// (Earth and misalignment) term + integrated deterministic rate offset.
     pub fn angle(&self, t: f64) -> f64 {
-        self.theta0 + self.deflection_term(t, self.phase(t)) + self.kinematic_angle(t) + self.bias_angle(t)
+        self.theta0
+            + self.deflection_term(t, self.phase(t))
+            + self.kinematic_angle(t)
+            + self.bias_angle(t)
     }
 
     /// The exact noise-free rate dθp/dt at t.
     pub fn rate(&self, t: f64) -> f64 {
         let phi = self.phase(t);
-        self.deflection_term_rate(t, phi, self.omega_r) + self.sensed_rate(phi, 1.0) + self.bias_rate(t)
+        self.deflection_term_rate(t, phi, self.omega_r)
+            + self.sensed_rate(phi, 1.0)
+            + self.bias_rate(t)
     }
 }
 
@@ -331,7 +339,11 @@ mod tests {
         }
         // R_y(φ)·ẑ = (sin φ, 0, cos φ).
         let p = sensing_axis(0.3, 0.0);
-        assert!((p[0] - 0.3f64.sin()).abs() < 1e-16 && p[1] == 0.0 && (p[2] - 0.3f64.cos()).abs() < 1e-16);
+        assert!(
+            (p[0] - 0.3f64.sin()).abs() < 1e-16
+                && p[1] == 0.0
+                && (p[2] - 0.3f64.cos()).abs() < 1e-16
+        );
         // ωz = ωe sin λ, ωx = −ωe cos λ sin α (METHOD §4, spinoff's convention).
         let (lat, az) = (36f64.to_radians(), 30f64.to_radians());
         let w = earth_rate_fixed(lat, az);
@@ -366,7 +378,10 @@ mod tests {
             let folded = quad.integral(g.body_rate(1.0), g.phase(a));
             let nodes = g.interval_by_nodes(h, |s| (g.phase(a + s), 1.0));
             // |integral| ≈ |ωr sin ψ|·h ≈ 2.5e-3; allow 16 ulps of that.
-            assert!((folded - nodes).abs() < 16.0 * f64::EPSILON * 2.5e-3, "{k}: {folded} vs {nodes}");
+            assert!(
+                (folded - nodes).abs() < 16.0 * f64::EPSILON * 2.5e-3,
+                "{k}: {folded} vs {nodes}"
+            );
         }
     }
 
@@ -374,19 +389,44 @@ mod tests {
     fn gauss_legendre_constants_match_their_closed_forms() {
         // Nodes ±(1/3)√(5 ∓ 2√(10/7)), 0; weights (322 ± 13√70)/900, 128/225.
         let r = (10.0f64 / 7.0).sqrt();
-        let nodes = [-(5.0 + 2.0 * r).sqrt() / 3.0, -(5.0 - 2.0 * r).sqrt() / 3.0, 0.0];
+        let nodes = [
+            -(5.0 + 2.0 * r).sqrt() / 3.0,
+            -(5.0 - 2.0 * r).sqrt() / 3.0,
+            0.0,
+        ];
         let s70 = 70f64.sqrt();
-        let weights = [(322.0 - 13.0 * s70) / 900.0, (322.0 + 13.0 * s70) / 900.0, 128.0 / 225.0];
+        let weights = [
+            (322.0 - 13.0 * s70) / 900.0,
+            (322.0 + 13.0 * s70) / 900.0,
+            128.0 / 225.0,
+        ];
         for i in 0..3 {
-            assert!((GL5_NODES[i] - nodes[i]).abs() <= 2.0 * f64::EPSILON, "node {i}");
-            assert!((GL5_NODES[4 - i] + nodes[i]).abs() <= 2.0 * f64::EPSILON, "node {}", 4 - i);
-            assert!((GL5_WEIGHTS[i] - weights[i]).abs() <= 2.0 * f64::EPSILON, "weight {i}");
+            assert!(
+                (GL5_NODES[i] - nodes[i]).abs() <= 2.0 * f64::EPSILON,
+                "node {i}"
+            );
+            assert!(
+                (GL5_NODES[4 - i] + nodes[i]).abs() <= 2.0 * f64::EPSILON,
+                "node {}",
+                4 - i
+            );
+            assert!(
+                (GL5_WEIGHTS[i] - weights[i]).abs() <= 2.0 * f64::EPSILON,
+                "weight {i}"
+            );
             assert_eq!(GL5_WEIGHTS[i], GL5_WEIGHTS[4 - i]);
         }
         // Exact for polynomials up to degree 9: ∫_{-1}^{1} x^k = 2/(k+1) for even k.
         for k in (0..10).step_by(2) {
-            let q: f64 = GL5_NODES.iter().zip(GL5_WEIGHTS).map(|(x, w)| w * x.powi(k)).sum();
-            assert!((q - 2.0 / (k as f64 + 1.0)).abs() < 8.0 * f64::EPSILON, "x^{k}: {q}");
+            let q: f64 = GL5_NODES
+                .iter()
+                .zip(GL5_WEIGHTS)
+                .map(|(x, w)| w * x.powi(k))
+                .sum();
+            assert!(
+                (q - 2.0 / (k as f64 + 1.0)).abs() < 8.0 * f64::EPSILON,
+                "x^{k}: {q}"
+            );
         }
     }
 

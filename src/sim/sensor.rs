@@ -169,11 +169,17 @@ impl SensorParams {
         let times = [
             ("drift_tau_s", self.drift_tau_s, self.drift_deg_h),
             ("fluct_period_s", self.fluct_period_s, self.fluct_deg_h),
-            ("speed_jitter_tau_s", self.speed_jitter_tau_s, self.speed_jitter_ppm),
+            (
+                "speed_jitter_tau_s",
+                self.speed_jitter_tau_s,
+                self.speed_jitter_ppm,
+            ),
         ];
         for (key, v, used_by) in times {
             if used_by > 0.0 && !(v.is_finite() && v > 0.0) {
-                return Err(format!("`{key}` must be a positive time in seconds, got {v}"));
+                return Err(format!(
+                    "`{key}` must be a positive time in seconds, got {v}"
+                ));
             }
         }
         Ok(())

@@ -67,7 +67,10 @@ fn earth_matrix_integration_matches_closed_form() {
                     let want = (wz * (phi.sin() - phi0.sin()) - wx * (phi.cos() - phi0.cos())) / wr;
                     worst = worst.max((got - want).abs());
                 }
-                assert!(worst < 1e-12, "α={azimuth} λ={latitude} f={rotation_hz}: error {worst:e} rad");
+                assert!(
+                    worst < 1e-12,
+                    "α={azimuth} λ={latitude} f={rotation_hz}: error {worst:e} rad"
+                );
                 // The model's own quadrature (finer, independent subdivision) agrees too.
                 let (m, _) = &gyro_models(&cfg).unwrap()[0];
                 let t = 13.37;
@@ -113,7 +116,10 @@ fn misalignment_adds_minus_omega_r_sin_psi() {
         let d = f64_data(&a);
         let measured = (d[n + 17] - d[17]) / (n as f64 / 100.0);
         let expected = a.truth.gyros[0].expected_rate_offset_deg_h * DEG_H;
-        assert!((measured - expected).abs() < 1e-12, "{measured} vs {expected}");
+        assert!(
+            (measured - expected).abs() < 1e-12,
+            "{measured} vs {expected}"
+        );
     }
 }
 
@@ -159,7 +165,12 @@ fn ideal_data_equals_the_noise_free_model() {
     cfg.seed = 2;
     let b = simulate(&cfg).unwrap();
     assert!(a.data == b.data, "ideal output must not depend on the seed");
-    let cfg = ideal_one(0.5, 10.0, 20.0, &format!("{extra}\nfluct_deg_h = 0.7\nfluct_period_s = 1.3"));
+    let cfg = ideal_one(
+        0.5,
+        10.0,
+        20.0,
+        &format!("{extra}\nfluct_deg_h = 0.7\nfluct_period_s = 1.3"),
+    );
     let a = simulate(&cfg).unwrap();
     let (m, _) = &gyro_models(&cfg).unwrap()[0];
     for (i, &got) in f64_data(&a).iter().enumerate().step_by(7) {
@@ -186,7 +197,10 @@ fn same_seed_same_data_independent_of_gyro_count_and_threads() {
     let a = simulate(&cfg).unwrap();
     let b = simulate(&cfg).unwrap();
     assert!(a.data == b.data);
-    let single = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+    let single = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
     let c = single.install(|| simulate(&cfg)).unwrap();
     assert!(a.data == c.data, "thread count changed the data");
     // Gyro 0 alone: its samples are bit-identical to gyro 0 of three.
@@ -194,7 +208,10 @@ fn same_seed_same_data_independent_of_gyro_count_and_threads() {
     alone.gyro.truncate(1);
     let d = simulate(&alone).unwrap();
     let n = a.shape[1];
-    assert!(f64_data(&d) == &f64_data(&a)[..n], "gyro 0 depends on the gyro count");
+    assert!(
+        f64_data(&d) == &f64_data(&a)[..n],
+        "gyro 0 depends on the gyro count"
+    );
     // A different seed changes the noise.
     let e = simulate(&parse(&three_gyros("mems", 8))).unwrap();
     assert!(a.data != e.data, "a different seed must change the noise");
@@ -211,7 +228,9 @@ fn f4_deg_wrap_lies_in_range_and_matches_unwrapped() {
     let wrapped = simulate(&parse(&format!("unit = \"deg\"\ndtype = \"f4\"\n{base}"))).unwrap();
     let plain = simulate(&parse(&format!("wrap = false\n{base}"))).unwrap();
     assert!(wrapped.manifest.wrap);
-    let SimData::F32(w) = &wrapped.data else { panic!("f4 expected") };
+    let SimData::F32(w) = &wrapped.data else {
+        panic!("f4 expected")
+    };
     let p = f64_data(&plain);
     assert!(w.iter().all(|&x| (-180.0..180.0).contains(&x)));
     let jumps = w.windows(2).filter(|d| (d[1] - d[0]).abs() > 180.0).count();
@@ -242,7 +261,11 @@ fn delta_angle_cumulative_sum_reproduces_angle_differences() {
     let mut sum = 0.0;
     for i in 1..a.len() {
         sum += d[i];
-        assert!((sum - (a[i] - a[0])).abs() < tol, "i={i}: {sum} vs {}", a[i] - a[0]);
+        assert!(
+            (sum - (a[i] - a[0])).abs() < tol,
+            "i={i}: {sum} vs {}",
+            a[i] - a[0]
+        );
     }
     // Sample 0 is the increment over the interval before t = 0: a real one.
     assert!(d[0] != 0.0 && d[0].abs() < 1e-4, "δ0 = {}", d[0]);
@@ -291,7 +314,11 @@ fn rate_integrated_by_trapezoid_approximates_angle() {
     let p = cfg.gyro_params(0).unwrap();
     let fl = p.fluct_deg_h * DEG_H * (TAU / p.fluct_period_s).powi(2);
     let noise = 6.0 * p.arw_deg_rth * DEG_RTH * dt.sqrt() + p.quant_urad * 1e-6;
-    assert!(err < bound(fl) + noise, "mems: {err:e} vs bound {:e}", bound(fl) + noise);
+    assert!(
+        err < bound(fl) + noise,
+        "mems: {err:e} vs bound {:e}",
+        bound(fl) + noise
+    );
     assert!(err > 1e-9, "mems noise should be visible (err {err:e})");
 }
 
@@ -304,7 +331,10 @@ fn quantised_angles_are_multiples_of_the_quantum() {
     .unwrap();
     let q = 1e-6;
     for &v in f64_data(&sim) {
-        assert!((v / q - (v / q).round()).abs() < 1e-6, "{v} is not a multiple of {q}");
+        assert!(
+            (v / q - (v / q).round()).abs() < 1e-6,
+            "{v} is not a multiple of {q}"
+        );
     }
 }
 
@@ -319,19 +349,32 @@ fn gauss_markov_and_random_walk_statistics() {
     let mean = x.iter().sum::<f64>() / n;
     let var = x.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n;
     assert!((var.sqrt() / 2.0 - 1.0).abs() < 0.05, "rms {}", var.sqrt());
-    let lag1 = x.windows(2).map(|w| (w[0] - mean) * (w[1] - mean)).sum::<f64>() / (n - 1.0) / var;
+    let lag1 = x
+        .windows(2)
+        .map(|w| (w[0] - mean) * (w[1] - mean))
+        .sum::<f64>()
+        / (n - 1.0)
+        / var;
     assert!((lag1 - (-0.02f64).exp()).abs() < 5e-3, "lag-1 {lag1}");
 
     // ARW alone at the equator (no sensed Earth rate, no tilt): angle
     // increments are N(0, N²·dt); 100000 of them give the rms to 0.22 % (1σ);
     // allow 1.5 %.
-    let cfg = ideal_one(1.0, 0.0, 1000.0, "[site]\nlatitude_deg = 0.0\n[error_model]\narw_deg_rth = 0.15");
+    let cfg = ideal_one(
+        1.0,
+        0.0,
+        1000.0,
+        "[site]\nlatitude_deg = 0.0\n[error_model]\narw_deg_rth = 0.15",
+    );
     let sim = simulate(&cfg).unwrap();
     let d = f64_data(&sim);
     let inc: Vec<f64> = d.windows(2).map(|w| w[1] - w[0]).collect();
     let rms = (inc.iter().map(|v| v * v).sum::<f64>() / inc.len() as f64).sqrt();
     let want = 0.15 * DEG_RTH * 0.01f64.sqrt();
-    assert!((rms / want - 1.0).abs() < 0.015, "ARW increment rms {rms:e} vs {want:e}");
+    assert!(
+        (rms / want - 1.0).abs() < 0.015,
+        "ARW increment rms {rms:e} vs {want:e}"
+    );
 }
 
 #[test]
@@ -353,10 +396,17 @@ fn speed_jitter_phase_drives_every_term() {
     for k in 0..ch.theta.len() {
         let t = (k as f64 - 1.0) / 100.0;
         let want = -s * (OMEGA_E * t + ch.phase[k] - m.phase0);
-        assert!((ch.theta[k] - want).abs() < 1e-12, "k={k}: {} vs {want}", ch.theta[k]);
+        assert!(
+            (ch.theta[k] - want).abs() < 1e-12,
+            "k={k}: {} vs {want}",
+            ch.theta[k]
+        );
         moved = moved.max((ch.phase[k] - m.phase(t)).abs());
     }
-    assert!(moved > 1e-3, "jitter should move the phase (max {moved:e} rad)");
+    assert!(
+        moved > 1e-3,
+        "jitter should move the phase (max {moved:e} rad)"
+    );
 }
 
 #[test]
@@ -385,7 +435,10 @@ fn encodings_round_trip_to_radians() {
                  [[pair]]\nforward = \"f\"\nreverse = \"r\"\n"
             );
             let counts = scale.map_or(String::new(), |s| format!("counts_scale = {s:e}\n"));
-            let enc = simulate(&parse(&format!("unit = \"{unit}\"\ndtype = \"{dtype}\"\n{counts}{common}"))).unwrap();
+            let enc = simulate(&parse(&format!(
+                "unit = \"{unit}\"\ndtype = \"{dtype}\"\n{counts}{common}"
+            )))
+            .unwrap();
             let reference = simulate(&parse(&common)).unwrap();
             let want_dtype = match dtype {
                 "f4" => crate::npy::Dtype::F32,
@@ -405,11 +458,16 @@ fn encodings_round_trip_to_radians() {
                         d -= TAU * (d / TAU).round();
                     }
                     let tol = match (dtype, scale) {
-                        ("f4", _) => want.abs().max(PI * f64::from(wrap as u8)) * (2f64.powi(-24) + 1e-7),
+                        ("f4", _) => {
+                            want.abs().max(PI * f64::from(wrap as u8)) * (2f64.powi(-24) + 1e-7)
+                        }
                         (_, Some(s)) => 0.5 * s * (1.0 + 1e-9),
                         _ => 1e-15 * want.abs().max(1e-6),
                     };
-                    assert!(d.abs() <= tol, "{layout} {quantity} {unit} {dtype}: g{g} i{i} {got} vs {want}");
+                    assert!(
+                        d.abs() <= tol,
+                        "{layout} {quantity} {unit} {dtype}: g{g} i{i} {got} vs {want}"
+                    );
                 }
             }
         }
@@ -421,7 +479,10 @@ fn counts_that_overflow_are_refused() {
     let text = "sensor = \"nav-fog\"\nduration_s = 1.0\nunit = \"counts\"\ncounts_scale = 1e-6\ndtype = \"i2\"\nwrap = true\n\
                 [[gyro]]\nname = \"g\"\nrotation_hz = 1.0\nangle_offset_deg = 90.0\n";
     let err = simulate(&parse(text)).unwrap_err().to_string();
-    assert!(err.contains("test.toml") && err.contains("does not fit") && err.contains("counts_scale"), "{err}");
+    assert!(
+        err.contains("test.toml") && err.contains("does not fit") && err.contains("counts_scale"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -439,8 +500,13 @@ fn patent_example_has_twelve_gyros_in_six_pairs() {
     assert_eq!((site.latitude_deg, site.azimuth_deg), (36.0, 0.0));
     assert_eq!(m.gyro[0].name, "f2.00");
     assert_eq!(m.gyro[11].name, "r0.05");
-    assert_eq!((m.pair[5].forward.as_str(), m.pair[5].reverse.as_str()), ("f0.05", "r0.05"));
-    let SimData::F32(v) = &sim.data else { unreachable!() };
+    assert_eq!(
+        (m.pair[5].forward.as_str(), m.pair[5].reverse.as_str()),
+        ("f0.05", "r0.05")
+    );
+    let SimData::F32(v) = &sim.data else {
+        unreachable!()
+    };
     assert!(v.iter().all(|x| (-180.0..180.0).contains(x)));
     let t = &sim.truth.gyros;
     for i in 0..12 {
@@ -458,7 +524,10 @@ fn preset_file_overrides_and_merges() {
     let cfg = parse("preset = \"patent-example\"\nduration_s = 10.0\n[tilt]\nx_urad = 5.0\n");
     assert_eq!(cfg.gyro.len(), 12);
     assert_eq!(cfg.duration_s, 10.0);
-    assert_eq!((cfg.tilt.x_urad, cfg.tilt.z_urad, cfg.tilt.wobble_urad), (5.0, -25.0, 30.0));
+    assert_eq!(
+        (cfg.tilt.x_urad, cfg.tilt.z_urad, cfg.tilt.wobble_urad),
+        (5.0, -25.0, 30.0)
+    );
     assert_eq!(cfg.sensor, "ta4265");
     assert_eq!(simulate(&cfg).unwrap().shape, [12, 1000]);
     // And the scenario survives a round trip through its own TOML.
@@ -472,27 +541,75 @@ fn preset_file_overrides_and_merges() {
 fn bad_configurations_name_the_file_and_key() {
     let gyro = "[[gyro]]\nname = \"g\"\nrotation_hz = 1.0\n";
     let cases: Vec<(String, &str)> = vec![
-        ("duration_s = 1.0\n[[gyro]]\nname = \"g\"\nrotaton_hz = 1.0\n".into(), "rotaton_hz"),
-        (format!("duration_s = 1.0\nsample_rat_hz = 5.0\n{gyro}"), "sample_rat_hz"),
-        (format!("duration_s = 1.0\ndtype = \"i4\"\n{gyro}"), "counts"),
-        (format!("duration_s = 1.0\nunit = \"counts\"\n{gyro}"), "counts_scale"),
-        (format!("duration_s = 1.0\ncounts_scale = 1e-6\n{gyro}"), "counts_scale"),
-        (format!("duration_s = 0.0\n{gyro}"), "duration_s"),
-        (format!("duration_s = 1.0\nsample_rate_hz = -1.0\n{gyro}"), "sample_rate_hz"),
-        (format!("duration_s = 1.0\nsensor = \"fog9000\"\n{gyro}"), "sensor"),
-        (format!("duration_s = 1.0\nquantity = \"rate\"\nwrap = true\n{gyro}"), "wrap"),
-        ("duration_s = 1.0\n[[gyro]]\nname = \"g\"\nrotation_hz = 0.0\n".into(), "rotation_hz"),
-        ("duration_s = 1.0\n[[gyro]]\nname = \"g\"\nrotation_hz = 30.0\n".into(), "samples per revolution"),
-        (format!("duration_s = 1.0\n{gyro}{gyro}"), "used twice"),
-        (format!("duration_s = 1.0\n{gyro}[[pair]]\nforward = \"g\"\nreverse = \"h\"\n"), "[[pair]]"),
         (
-            format!("duration_s = 1.0\n{gyro}[[gyro]]\nname = \"h\"\nrotation_hz = 1.0\n[[pair]]\nforward = \"g\"\nreverse = \"h\"\n"),
+            "duration_s = 1.0\n[[gyro]]\nname = \"g\"\nrotaton_hz = 1.0\n".into(),
+            "rotaton_hz",
+        ),
+        (
+            format!("duration_s = 1.0\nsample_rat_hz = 5.0\n{gyro}"),
+            "sample_rat_hz",
+        ),
+        (
+            format!("duration_s = 1.0\ndtype = \"i4\"\n{gyro}"),
+            "counts",
+        ),
+        (
+            format!("duration_s = 1.0\nunit = \"counts\"\n{gyro}"),
+            "counts_scale",
+        ),
+        (
+            format!("duration_s = 1.0\ncounts_scale = 1e-6\n{gyro}"),
+            "counts_scale",
+        ),
+        (format!("duration_s = 0.0\n{gyro}"), "duration_s"),
+        (
+            format!("duration_s = 1.0\nsample_rate_hz = -1.0\n{gyro}"),
+            "sample_rate_hz",
+        ),
+        (
+            format!("duration_s = 1.0\nsensor = \"fog9000\"\n{gyro}"),
+            "sensor",
+        ),
+        (
+            format!("duration_s = 1.0\nquantity = \"rate\"\nwrap = true\n{gyro}"),
+            "wrap",
+        ),
+        (
+            "duration_s = 1.0\n[[gyro]]\nname = \"g\"\nrotation_hz = 0.0\n".into(),
+            "rotation_hz",
+        ),
+        (
+            "duration_s = 1.0\n[[gyro]]\nname = \"g\"\nrotation_hz = 30.0\n".into(),
+            "samples per revolution",
+        ),
+        (format!("duration_s = 1.0\n{gyro}{gyro}"), "used twice"),
+        (
+            format!("duration_s = 1.0\n{gyro}[[pair]]\nforward = \"g\"\nreverse = \"h\"\n"),
+            "[[pair]]",
+        ),
+        (
+            format!(
+                "duration_s = 1.0\n{gyro}[[gyro]]\nname = \"h\"\nrotation_hz = 1.0\n[[pair]]\nforward = \"g\"\nreverse = \"h\"\n"
+            ),
             "reverse",
         ),
-        ("duration_s = 1.0\n[[gyro]]\nname = \"g\"\nrotation_hz = 1.0\narw_deg_rth = -1.0\n".into(), "arw_deg_rth"),
-        (format!("duration_s = 1.0\n[error_model]\ndrift_tau_s = 0.0\n{gyro}"), "drift_tau_s"),
-        (format!("duration_s = 1.0\n[tilt]\nwobble_revolutions = 0.0\n{gyro}"), "wobble_revolutions"),
-        (format!("duration_s = 1.0\n[site]\nlatitude_deg = 91.0\n{gyro}"), "latitude_deg"),
+        (
+            "duration_s = 1.0\n[[gyro]]\nname = \"g\"\nrotation_hz = 1.0\narw_deg_rth = -1.0\n"
+                .into(),
+            "arw_deg_rth",
+        ),
+        (
+            format!("duration_s = 1.0\n[error_model]\ndrift_tau_s = 0.0\n{gyro}"),
+            "drift_tau_s",
+        ),
+        (
+            format!("duration_s = 1.0\n[tilt]\nwobble_revolutions = 0.0\n{gyro}"),
+            "wobble_revolutions",
+        ),
+        (
+            format!("duration_s = 1.0\n[site]\nlatitude_deg = 91.0\n{gyro}"),
+            "latitude_deg",
+        ),
         ("preset = \"patent-sample\"\n".into(), "scenario"),
         ("duration_s = 1.0\n".into(), "[[gyro]]"),
     ];
@@ -501,7 +618,10 @@ fn bad_configurations_name_the_file_and_key() {
             .map(|_| ())
             .expect_err(&format!("accepted:\n{text}"))
             .to_string();
-        assert!(err.contains("test.toml") && err.contains(key), "`{key}` not named in: {err}\n---\n{text}");
+        assert!(
+            err.contains("test.toml") && err.contains(key),
+            "`{key}` not named in: {err}\n---\n{text}"
+        );
     }
 }
 
@@ -509,7 +629,10 @@ fn bad_configurations_name_the_file_and_key() {
 fn write_produces_a_readable_recording() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("rec");
-    let cfg = parse(&format!("layout = \"sample-major\"\ndtype = \"f4\"\n{}", three_gyros("nav-fog", 1)));
+    let cfg = parse(&format!(
+        "layout = \"sample-major\"\ndtype = \"f4\"\n{}",
+        three_gyros("nav-fog", 1)
+    ));
     let sim = simulate(&cfg).unwrap();
     let manifest_path = sim.write(&out).unwrap();
     assert_eq!(manifest_path, out.join("manifest.toml"));
@@ -522,7 +645,8 @@ fn write_produces_a_readable_recording() {
     for i in [0, 1, 777, 1499] {
         assert_eq!(samples.get_f64(i), sim.data.get_f64(i));
     }
-    let truth: Truth = serde_json::from_str(&std::fs::read_to_string(out.join("truth.json")).unwrap()).unwrap();
+    let truth: Truth =
+        serde_json::from_str(&std::fs::read_to_string(out.join("truth.json")).unwrap()).unwrap();
     assert_eq!(truth, sim.truth);
     let leftovers: Vec<_> = std::fs::read_dir(&out)
         .unwrap()

@@ -79,8 +79,12 @@ impl Truth {
     /// f_w = |rotation_hz| / wobble_revolutions.
     pub fn deflection_urad(&self, gyro: usize, t: f64) -> (f64, f64) {
         let g = &self.gyros[gyro];
-        let arg = TAU * g.rotation_hz.abs() / g.wobble_revolutions * t + g.wobble_phase_deg.to_radians();
+        let arg =
+            TAU * g.rotation_hz.abs() / g.wobble_revolutions * t + g.wobble_phase_deg.to_radians();
         let (s, c) = arg.sin_cos();
-        (g.tilt_x_urad + g.wobble_urad * s, g.tilt_z_urad + g.wobble_urad * c)
+        (
+            g.tilt_x_urad + g.wobble_urad * s,
+            g.tilt_z_urad + g.wobble_urad * c,
+        )
     }
 }

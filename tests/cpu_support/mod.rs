@@ -78,16 +78,27 @@ impl Case {
     /// Radians per stored unit.
     pub fn scale(&self) -> f64 {
         // An unwrapped angle stored as counts must fit its integer type.
-        let excursion = 0.4 + 0.37 * self.gyros.len() as f64 + self.drift.abs() * self.len as f64 / self.sample_rate_hz + 0.01;
-        let span = if self.wrap { std::f64::consts::PI + 0.01 } else { excursion };
+        let excursion = 0.4
+            + 0.37 * self.gyros.len() as f64
+            + self.drift.abs() * self.len as f64 / self.sample_rate_hz
+            + 0.01;
+        let span = if self.wrap {
+            std::f64::consts::PI + 0.01
+        } else {
+            excursion
+        };
         match (self.dtype, self.quantity) {
             (Dtype::F32 | Dtype::F64, _) => 1.0,
             (Dtype::I16, Quantity::Angle) => 1.2e-4f64.max(span / 32000.0),
             (Dtype::I32, Quantity::Angle) => 3.0e-9f64.max(span / 2.0e9),
             (Dtype::I16, Quantity::Rate) => 2e-5f64.max((self.drift.abs() + 0.1) / 30000.0),
             (Dtype::I32, Quantity::Rate) => 1e-9,
-            (Dtype::I16, Quantity::DeltaAngle) => 2e-7f64.max((self.drift.abs() + 0.1) / self.sample_rate_hz / 30000.0),
-            (Dtype::I32, Quantity::DeltaAngle) => 1e-11f64.max((self.drift.abs() + 0.1) / self.sample_rate_hz / 2.0e9),
+            (Dtype::I16, Quantity::DeltaAngle) => {
+                2e-7f64.max((self.drift.abs() + 0.1) / self.sample_rate_hz / 30000.0)
+            }
+            (Dtype::I32, Quantity::DeltaAngle) => {
+                1e-11f64.max((self.drift.abs() + 0.1) / self.sample_rate_hz / 2.0e9)
+            }
         }
     }
 
@@ -106,7 +117,9 @@ impl Case {
         let scale = self.scale();
         (0..self.gyros.len())
             .map(|g| {
-                let noise: Vec<f64> = (0..self.len).map(|_| rng.gen_range(-1.0..1.0) * 2e-6).collect();
+                let noise: Vec<f64> = (0..self.len)
+                    .map(|_| rng.gen_range(-1.0..1.0) * 2e-6)
+                    .collect();
                 let theta = |i: usize| self.true_angle(g, i as f64 / fs, noise[i]);
                 (0..self.len)
                     .map(|i| {
@@ -123,7 +136,11 @@ impl Case {
                             Quantity::Rate => {
                                 // A finite-difference rate: the signal's shape does not matter
                                 // for the comparison, only that both backends see the same numbers.
-                                let a = if i + 1 < self.len { theta(i + 1) } else { theta(i) + self.drift / fs };
+                                let a = if i + 1 < self.len {
+                                    theta(i + 1)
+                                } else {
+                                    theta(i) + self.drift / fs
+                                };
                                 (a - theta(i)) * fs
                             }
                             Quantity::DeltaAngle => {
@@ -264,7 +281,12 @@ pub fn compare(case: &Case, plan: &Plan, want: &[RevStats], got: &[RevStats], wh
     let rows_got = gyro_rows(0, plan, got, None);
     for (k, (w, g)) in want.iter().zip(got).enumerate() {
         let rev = &plan.revolutions[k];
-        let at = || format!("{what}: revolution {k} (index {}, starts {}..{})", rev.index, rev.start, rev.end);
+        let at = || {
+            format!(
+                "{what}: revolution {k} (index {}, starts {}..{})",
+                rev.index, rev.start, rev.end
+            )
+        };
         assert_eq!(w.invalid, g.invalid, "{}: invalid count", at());
         assert_eq!(w.count, g.count, "{}: count", at());
         assert_eq!(w.rate_count, g.rate_count, "{}: rate count", at());
@@ -283,8 +305,16 @@ pub fn compare(case: &Case, plan: &Plan, want: &[RevStats], got: &[RevStats], wh
         assert_eq!(rw.valid, rg.valid, "{}: validity", at());
         let urad = 0.01;
         for (a, b, name) in [
-            (rw.tilt_z_uncorrected_urad, rg.tilt_z_uncorrected_urad, "tilt z"),
-            (rw.tilt_x_uncorrected_urad, rg.tilt_x_uncorrected_urad, "tilt x"),
+            (
+                rw.tilt_z_uncorrected_urad,
+                rg.tilt_z_uncorrected_urad,
+                "tilt z",
+            ),
+            (
+                rw.tilt_x_uncorrected_urad,
+                rg.tilt_x_uncorrected_urad,
+                "tilt x",
+            ),
             (rw.tilt_z_q0_urad, rg.tilt_z_q0_urad, "pick q0"),
             (rw.tilt_x_q1_urad, rg.tilt_x_q1_urad, "pick q1"),
             (rw.tilt_z_q2_urad, rg.tilt_z_q2_urad, "pick q2"),
@@ -298,7 +328,12 @@ pub fn compare(case: &Case, plan: &Plan, want: &[RevStats], got: &[RevStats], wh
             );
         }
         for q in 0..4 {
-            assert_eq!(w.picks[q].is_nan(), g.picks[q].is_nan(), "{}: pick {q} availability", at());
+            assert_eq!(
+                w.picks[q].is_nan(),
+                g.picks[q].is_nan(),
+                "{}: pick {q} availability",
+                at()
+            );
         }
         let (a, b) = (rw.rate_offset_deg_h, rg.rate_offset_deg_h);
         assert!(
@@ -325,17 +360,35 @@ pub fn check(case: &Case) {
     let reference: Vec<Vec<RevStats>> = channels
         .iter()
         .zip(&plans)
-        .map(|(c, p)| ReferenceBackend::new().revolution_stats(c, p).expect("reference"))
+        .map(|(c, p)| {
+            ReferenceBackend::new()
+                .revolution_stats(c, p)
+                .expect("reference")
+        })
         .collect();
     for cpu in backends() {
         let all = cpu
             .all_revolution_stats(&channels, &plans, &Progress::hidden())
             .expect("cpu backend");
         for (g, ((want, got), plan)) in reference.iter().zip(&all).zip(&plans).enumerate() {
-            compare(case, plan, want, got, &format!("{:?} path, gyro {g}, {case:?}", cpu.path()));
+            compare(
+                case,
+                plan,
+                want,
+                got,
+                &format!("{:?} path, gyro {g}, {case:?}", cpu.path()),
+            );
         }
-        let one = cpu.revolution_stats(&channels[0], &plans[0]).expect("cpu backend");
-        compare(case, &plans[0], &reference[0], &one, &format!("{:?} path, one channel", cpu.path()));
+        let one = cpu
+            .revolution_stats(&channels[0], &plans[0])
+            .expect("cpu backend");
+        compare(
+            case,
+            &plans[0],
+            &reference[0],
+            &one,
+            &format!("{:?} path, one channel", cpu.path()),
+        );
     }
 }
 

@@ -33,10 +33,10 @@
 //! Condition (as in METHOD §7): `|θ(t+h) − θ(t)| < π` (half the wrap period),
 //! so that `wrap(θ(t+h) − θ(t))` equals the reference's per-sample unwrap.
 
+use super::Sink;
 use super::simd::{Scalar, Simd};
 use super::tables::{PhaseTable, Rotation};
 use crate::plan::{Lag, Plan, Revolution};
-use super::Sink;
 
 /// Window starts summed in f32 before a flush to f64 (a multiple of every `LANES`).
 pub const BLOCK: usize = 64;
@@ -165,7 +165,13 @@ pub struct Buffers {
 impl Buffers {
     /// Fills every buffer with NaN (the dirty-scratch tests).
     pub fn poison(&mut self) {
-        for v in [&mut self.d1h, &mut self.d1l, &mut self.d2h, &mut self.d2l, &mut self.steps] {
+        for v in [
+            &mut self.d1h,
+            &mut self.d1l,
+            &mut self.d2h,
+            &mut self.d2l,
+            &mut self.steps,
+        ] {
             v.fill(f32::NAN);
         }
     }
@@ -193,7 +199,10 @@ fn two_diff<S: Simd, const WRAP: bool>(s: S, a: S::V, b: S::V, w: Wrap32) -> (S:
         let k = s.sub(s.mul_add(d, s.splat(w.inv), magic), magic);
         // k ∈ {−1, 0, 1}: k·P_hi is exact, and so is the difference
         // (Sterbenz), fused or not.
-        (s.mul_add(k, s.splat(w.neg_hi), d), s.mul_add(k, s.splat(w.neg_lo), r))
+        (
+            s.mul_add(k, s.splat(w.neg_hi), d),
+            s.mul_add(k, s.splat(w.neg_lo), r),
+        )
     } else {
         (d, r)
     }
@@ -257,8 +266,8 @@ pub fn all_finite<S: Simd>(s: S, x: &[f32]) -> bool {
         acc = s.add(acc, s.sub(v, v));
         i += S::LANES;
     }
-    for v in &x[i..] {
-        tail += v - v;
+    if !x[i..].iter().all(|v| v.is_finite()) {
+        tail = f32::NAN;
     }
     let zero = s.splat(0.0);
     (s.reduce4([acc, zero, zero, zero])[0] + f64::from(tail)).is_finite()
@@ -295,7 +304,8 @@ struct Ptrs {
 unsafe fn even_body<S: Simd, const WRAP: bool>(s: S, p: Ptrs, w1: usize, w: Wrap32, i: usize) {
     // SAFETY: forwarded from the caller's contract.
     unsafe {
-        let (hi, lo) = two_diff::<S, WRAP>(s, s.load_ptr(p.x.add(i + w1)), s.load_ptr(p.x.add(i)), w);
+        let (hi, lo) =
+            two_diff::<S, WRAP>(s, s.load_ptr(p.x.add(i + w1)), s.load_ptr(p.x.add(i)), w);
         s.store_ptr(p.d1h.add(i), hi);
         s.store_ptr(p.d1l.add(i), lo);
     }
@@ -311,7 +321,13 @@ unsafe fn even_body<S: Simd, const WRAP: bool>(s: S, p: Ptrs, w1: usize, w: Wrap
 /// # Safety
 /// As [`even_body`], for `d1h` only.
 #[inline(always)]
-unsafe fn compact_body<S: Simd, const WRAP: bool>(s: S, p: Ptrs, w1: usize, w: Wrap32, i: usize) -> S::V {
+unsafe fn compact_body<S: Simd, const WRAP: bool>(
+    s: S,
+    p: Ptrs,
+    w1: usize,
+    w: Wrap32,
+    i: usize,
+) -> S::V {
     // SAFETY: forwarded from the caller's contract.
     unsafe {
         let (a, b) = (s.load_ptr(p.x.add(i + w1)), s.load_ptr(p.x.add(i)));
@@ -330,11 +346,11 @@ unsafe fn compact_body<S: Simd, const WRAP: bool>(s: S, p: Ptrs, w1: usize, w: W
     }
 }
 
-/// A quick estimate of max |D| (stored unit) from every 61st window start,
+/// A quick estimate of max |D| (stored unit) from every 257th window start,
 /// to skip the compact pass where it would fail anyway.
 fn sampled_bound(x: &[f32], w1: usize, n: usize, wrap: Option<Wrap32>) -> f32 {
     let mut m = 0.0f32;
-    for i in (0..n).step_by(61) {
+    for i in (0..n).step_by(257) {
         let d = x[i + w1] - x[i];
         let d = match wrap {
             Some(w) => d + w.neg_hi * (d * w.inv).round(),
@@ -383,11 +399,19 @@ unsafe fn frac_body<S: Simd, const WRAP: bool, const FULL_FRAC: bool>(
     };
     // SAFETY: forwarded from the caller's contract.
     unsafe {
-        let (x0, x1, x2) = (s.load_ptr(p.x.add(i)), s.load_ptr(p.x.add(i + w1)), s.load_ptr(p.x.add(i + w2)));
+        let (x0, x1, x2) = (
+            s.load_ptr(p.x.add(i)),
+            s.load_ptr(p.x.add(i + w1)),
+            s.load_ptr(p.x.add(i + w2)),
+        );
         let (ah, al) = two_diff::<S, WRAP>(s, x1, x0, w);
         let (bh, bl) = two_diff::<S, WRAP>(s, x2, x1, w);
         let u1 = interp(k.i1, i + w1);
-        let bl = if FULL_FRAC { s.add(bl, interp(k.i2, i + w2)) } else { bl };
+        let bl = if FULL_FRAC {
+            s.add(bl, interp(k.i2, i + w2))
+        } else {
+            bl
+        };
         s.store_ptr(p.d1h.add(i), ah);
         s.store_ptr(p.d1l.add(i), s.add(al, u1));
         s.store_ptr(p.d2h.add(i), bh);
@@ -396,7 +420,13 @@ unsafe fn frac_body<S: Simd, const WRAP: bool, const FULL_FRAC: bool>(
 }
 
 #[inline(always)]
-fn differences_for<S: Simd, const WRAP: bool>(s: S, k: &Angle32, x: &[f32], count: usize, b: &mut Buffers) -> bool {
+fn differences_for<S: Simd, const WRAP: bool>(
+    s: S,
+    k: &Angle32,
+    x: &[f32],
+    count: usize,
+    b: &mut Buffers,
+) -> bool {
     let (w1, w2) = (k.w1, k.w2);
     let w = k.wrap.unwrap_or(Wrap32 {
         inv: 0.0,
@@ -450,10 +480,16 @@ fn differences_for<S: Simd, const WRAP: bool>(s: S, k: &Angle32, x: &[f32], coun
             p.steps = sized(&mut b.steps, nsteps).as_mut_ptr();
             // SAFETY: i + LANES ≤ nsteps: loads end at x[nsteps] (the last
             // sample), stores inside steps[..nsteps] (sized above).
-            for_each_vector!(s, nsteps, |l, i| unsafe { step_body::<_, WRAP>(l, p, w, i) });
+            for_each_vector!(s, nsteps, |l, i| unsafe {
+                step_body::<_, WRAP>(l, p, w, i)
+            });
             // The window starts read x up to i + 2h_whole (+ the steps up to
             // i + reach − 1 when 2h is fractional): inside x when i < count.
-            assert!(count + k.reach <= x.len() && w2 > w1 && (k.mode == LagMode::HalfFrac || k.reach == w2 + 2));
+            assert!(
+                count + k.reach <= x.len()
+                    && w2 > w1
+                    && (k.mode == LagMode::HalfFrac || k.reach == w2 + 2)
+            );
             p.d1h = sized(&mut b.d1h, count + TAIL_PAD).as_mut_ptr();
             p.d1l = sized(&mut b.d1l, count + TAIL_PAD).as_mut_ptr();
             p.d2h = sized(&mut b.d2h, count + TAIL_PAD).as_mut_ptr();
@@ -463,9 +499,13 @@ fn differences_for<S: Simd, const WRAP: bool>(s: S, k: &Angle32, x: &[f32], coun
             // whole ≥ h_whole + 2) or count + 2h_whole ≤ nsteps − 1 (BothFrac:
             // reach = 2h_whole + 2); stores inside the four arrays, sized to count.
             if k.mode == LagMode::BothFrac {
-                for_each_vector!(s, count, |l, i| unsafe { frac_body::<_, WRAP, true>(l, p, k, w, i) });
+                for_each_vector!(s, count, |l, i| unsafe {
+                    frac_body::<_, WRAP, true>(l, p, k, w, i)
+                });
             } else {
-                for_each_vector!(s, count, |l, i| unsafe { frac_body::<_, WRAP, false>(l, p, k, w, i) });
+                for_each_vector!(s, count, |l, i| unsafe {
+                    frac_body::<_, WRAP, false>(l, p, k, w, i)
+                });
             }
         }
     }
@@ -547,15 +587,24 @@ unsafe fn accumulate<S: Simd, const MASKED: bool, const COMPACT: bool>(
 ) {
     // SAFETY: forwarded from the caller's contract.
     unsafe {
-        let (h1, h2) = (s.load_ptr(v.d1h.as_ptr().add(j)), s.load_ptr(v.d2h.as_ptr().add(j)));
+        let (h1, h2) = (
+            s.load_ptr(v.d1h.as_ptr().add(j)),
+            s.load_ptr(v.d2h.as_ptr().add(j)),
+        );
         let (mut y, mut r) = if COMPACT {
             (s.sub(h2, h1), s.add(h1, h2))
         } else {
-            let (l1, l2) = (s.load_ptr(v.d1l.as_ptr().add(j)), s.load_ptr(v.d2l.as_ptr().add(j)));
+            let (l1, l2) = (
+                s.load_ptr(v.d1l.as_ptr().add(j)),
+                s.load_ptr(v.d2l.as_ptr().add(j)),
+            );
             // The low parts matter in the rate sum too: without them a
             // tilt-dominated D would leave 2⁻²⁴·|D| per term in a sum that
             // should nearly cancel.
-            (s.add(s.sub(h2, h1), s.sub(l2, l1)), s.add(s.add(h1, h2), s.add(l1, l2)))
+            (
+                s.add(s.sub(h2, h1), s.sub(l2, l1)),
+                s.add(s.add(h1, h2), s.add(l1, l2)),
+            )
         };
         if MASKED {
             y = s.and(y, mask);
@@ -581,10 +630,21 @@ fn revolution_sums<S: Simd>(s: S, v: &View<'_>, c: &[f32], sn: &[f32], len: usiz
 }
 
 #[inline(always)]
-fn revolution_sums_for<S: Simd, const COMPACT: bool>(s: S, v: &View<'_>, c: &[f32], sn: &[f32], len: usize) -> [f64; 4] {
+fn revolution_sums_for<S: Simd, const COMPACT: bool>(
+    s: S,
+    v: &View<'_>,
+    c: &[f32],
+    sn: &[f32],
+    len: usize,
+) -> [f64; 4] {
     let padded = len.next_multiple_of(S::LANES);
     assert!(
-        padded <= v.d1h.len().min(v.d1l.len()).min(v.d2h.len()).min(v.d2l.len())
+        padded
+            <= v.d1h
+                .len()
+                .min(v.d1l.len())
+                .min(v.d2h.len())
+                .min(v.d2l.len())
             && padded <= c.len().min(sn.len())
             && S::LANES <= 16
     );
@@ -619,7 +679,12 @@ fn revolution_sums_for<S: Simd, const COMPACT: bool>(s: S, v: &View<'_>, c: &[f3
             }
             j += S::LANES;
         }
-        let sum = [s.add(a[0], b[0]), s.add(a[1], b[1]), s.add(a[2], b[2]), s.add(a[3], b[3])];
+        let sum = [
+            s.add(a[0], b[0]),
+            s.add(a[1], b[1]),
+            s.add(a[2], b[2]),
+            s.add(a[3], b[3]),
+        ];
         for (o, r) in out.iter_mut().zip(s.reduce4(sum)) {
             *o += r;
         }
@@ -627,6 +692,7 @@ fn revolution_sums_for<S: Simd, const COMPACT: bool>(s: S, v: &View<'_>, c: &[f3
     out
 }
 
+#[allow(clippy::too_many_arguments)]
 /// The statistics of `revs`, whose footprints all lie in `x`
 /// (`x[0]` is channel sample `base`). Appends one [`RevStats`] per revolution.
 #[inline(always)]
@@ -647,7 +713,13 @@ pub fn span<S: Simd>(
     let mut rotation = Rotation::default();
     for rev in revs {
         let o = rev.start - base;
-        let sums = revolution_sums(s, &view.at(o), &table.cos32, &table.sin32, rev.end - rev.start);
+        let sums = revolution_sums(
+            s,
+            &view.at(o),
+            &table.cos32,
+            &table.sin32,
+            rev.end - rev.start,
+        );
         let mut st = table.finish(rev, sums, k.scale, &mut rotation);
         let q = 0.25 * k.scale;
         for (pick, p) in st.picks.iter_mut().zip(&rev.picks) {
@@ -662,7 +734,10 @@ pub fn span<S: Simd>(
         }
         if !finite {
             let (lo, hi) = rev.footprint;
-            st.invalid = x[lo - base..=hi - base].iter().filter(|v| !v.is_finite()).count() as u64;
+            st.invalid = x[lo - base..=hi - base]
+                .iter()
+                .filter(|v| !v.is_finite())
+                .count() as u64;
         }
         out.push(st);
     }

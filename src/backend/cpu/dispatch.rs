@@ -66,7 +66,9 @@ impl SimdPath {
         match self {
             SimdPath::Avx512 => "avx512f (16 × f32 lanes)",
             SimdPath::Avx2 => "avx2+fma (8 × f32 lanes)",
-            SimdPath::Portable => "portable (8 × f32 arrays, compiler-vectorised for the build target)",
+            SimdPath::Portable => {
+                "portable (8 × f32 arrays, compiler-vectorised for the build target)"
+            }
         }
     }
 
@@ -77,7 +79,13 @@ impl SimdPath {
 }
 
 /// Runs one task on `path`, which the caller has checked is available.
-pub(super) fn run(path: SimdPath, jobs: &[Job<'_>], task: &Task, scratch: &mut Scratch, sinks: &mut [Sink<'_>]) {
+pub(super) fn run(
+    path: SimdPath,
+    jobs: &[Job<'_>],
+    task: &Task,
+    scratch: &mut Scratch,
+    sinks: &mut [Sink<'_>],
+) {
     match path {
         #[cfg(target_arch = "x86_64")]
         SimdPath::Avx512 => match super::simd::Avx512::new() {
@@ -98,12 +106,24 @@ pub(super) fn run(path: SimdPath, jobs: &[Job<'_>], task: &Task, scratch: &mut S
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx2,fma")]
-fn avx512(t: super::simd::Avx512, jobs: &[Job<'_>], task: &Task, scratch: &mut Scratch, sinks: &mut [Sink<'_>]) {
+fn avx512(
+    t: super::simd::Avx512,
+    jobs: &[Job<'_>],
+    task: &Task,
+    scratch: &mut Scratch,
+    sinks: &mut [Sink<'_>],
+) {
     run_task(t, jobs, task, scratch, sinks)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-fn avx2(t: super::simd::Avx2, jobs: &[Job<'_>], task: &Task, scratch: &mut Scratch, sinks: &mut [Sink<'_>]) {
+fn avx2(
+    t: super::simd::Avx2,
+    jobs: &[Job<'_>],
+    task: &Task,
+    scratch: &mut Scratch,
+    sinks: &mut [Sink<'_>],
+) {
     run_task(t, jobs, task, scratch, sinks)
 }

@@ -59,6 +59,8 @@ pub const TASK_STARTS: usize = 1 << 18;
 pub const SPAN_STARTS: usize = 4096;
 /// Gyros transposed together for sample-major f32 input.
 pub const GROUP: usize = 16;
+/// Rows per block of the sample-major transpose.
+const TRANSPOSE_ROWS: usize = 256;
 /// Rows per sample-major segment (plus the halo).
 pub const SEGMENT_ROWS: usize = 8192;
 
@@ -94,7 +96,10 @@ impl CpuBackend {
         if !path.is_available() {
             return Err(Error::BackendUnavailable {
                 backend: format!("cpu/{}", path.name()),
-                reason: format!("this CPU lacks the instructions of the {} path", path.detail()),
+                reason: format!(
+                    "this CPU lacks the instructions of the {} path",
+                    path.detail()
+                ),
             });
         }
         Ok(CpuBackend { path, forced: true })
@@ -160,15 +165,21 @@ struct Outputs {
 impl Outputs {
     fn new(jobs: &[Job<'_>]) -> Outputs {
         Outputs {
-            vecs: jobs.iter().map(|j| Vec::with_capacity(j.plan.revolutions.len())).collect(),
+            vecs: jobs
+                .iter()
+                .map(|j| Vec::with_capacity(j.plan.revolutions.len()))
+                .collect(),
         }
     }
 
     /// The slots of every task, in task order (tasks cover each gyro's
     /// revolutions in order, each exactly once).
     fn sinks<'a>(&'a mut self, tasks: &[Task]) -> Vec<Vec<Sink<'a>>> {
-        let mut rest: Vec<&'a mut [MaybeUninit<RevStats>]> =
-            self.vecs.iter_mut().map(|v| v.spare_capacity_mut()).collect();
+        let mut rest: Vec<&'a mut [MaybeUninit<RevStats>]> = self
+            .vecs
+            .iter_mut()
+            .map(|v| v.spare_capacity_mut())
+            .collect();
         let mut take = |g: usize, n: usize| {
             let (head, tail) = std::mem::take(&mut rest[g]).split_at_mut(n);
             rest[g] = tail;
@@ -178,7 +189,11 @@ impl Outputs {
             .iter()
             .map(|t| match t {
                 Task::Single { gyro, revs } => vec![take(*gyro, revs.len())],
-                Task::Group { gyros, revs } => gyros.clone().zip(revs).map(|(g, r)| take(g, r.len())).collect(),
+                Task::Group { gyros, revs } => gyros
+                    .clone()
+                    .zip(revs)
+                    .map(|(g, r)| take(g, r.len()))
+                    .collect(),
             })
             .collect()
     }
@@ -269,7 +284,10 @@ pub(crate) enum Task {
     Single { gyro: usize, revs: Range<usize> },
     /// Sample-major f32: for each gyro of `gyros`, revolutions `revs[k]`,
     /// transposed together.
-    Group { gyros: Range<usize>, revs: Vec<Range<usize>> },
+    Group {
+        gyros: Range<usize>,
+        revs: Vec<Range<usize>>,
+    },
 }
 
 impl Task {
@@ -288,7 +306,6 @@ impl Task {
         }
     }
 }
-
 
 /// Cuts every gyro's revolutions into tasks.
 fn tasks(jobs: &[Job<'_>]) -> Vec<Task> {
@@ -324,10 +341,7 @@ fn tasks(jobs: &[Job<'_>]) -> Vec<Task> {
                     })
                     .collect();
                 if revs.iter().any(|r| !r.is_empty()) {
-                    out.push(Task::Group {
-                        gyros: g..e,
-                        revs,
-                    });
+                    out.push(Task::Group { gyros: g..e, revs });
                 }
                 t0 = t1;
             }
@@ -339,8 +353,12 @@ fn tasks(jobs: &[Job<'_>]) -> Vec<Task> {
                 // Revolutions are in order: binary search, so that cutting
                 // the tasks does not read the whole plan.
                 let first = revs[r].start;
-                let e = (r + 1).max(r + revs[r..].partition_point(|v| v.end - first <= TASK_STARTS));
-                out.push(Task::Single { gyro: g, revs: r..e });
+                let e =
+                    (r + 1).max(r + revs[r..].partition_point(|v| v.end - first <= TASK_STARTS));
+                out.push(Task::Single {
+                    gyro: g,
+                    revs: r..e,
+                });
                 r = e;
             }
             g += 1;
@@ -352,7 +370,10 @@ fn tasks(jobs: &[Job<'_>]) -> Vec<Task> {
 /// Splits `revs` (indices into `plan.revolutions`) into spans of about
 /// [`SPAN_STARTS`] window starts (or 8h); returns each span's revolution range and
 /// footprint `(lo, hi)` (inclusive).
-fn spans(plan: &Plan, revs: Range<usize>) -> impl Iterator<Item = (Range<usize>, (usize, usize))> + '_ {
+fn spans(
+    plan: &Plan,
+    revs: Range<usize>,
+) -> impl Iterator<Item = (Range<usize>, (usize, usize))> + '_ {
     let all = &plan.revolutions;
     // At least four revolutions per span for long ones, so the h halo of
     // the difference arrays costs ≤ 1/8 of the work.
@@ -372,7 +393,11 @@ fn spans(plan: &Plan, revs: Range<usize>) -> impl Iterator<Item = (Range<usize>,
         // sample before its first window start and ends at most `reach`
         // after its last), so the first and last bound the span.
         let (lo, hi) = (all[r].footprint.0, all[e - 1].footprint.1);
-        debug_assert!(all[r..e].iter().all(|v| v.footprint.0 >= lo && v.footprint.1 <= hi));
+        debug_assert!(
+            all[r..e]
+                .iter()
+                .all(|v| v.footprint.0 >= lo && v.footprint.1 <= hi)
+        );
         let span = (r..e, (lo, hi));
         r = e;
         Some(span)
@@ -381,7 +406,13 @@ fn spans(plan: &Plan, revs: Range<usize>) -> impl Iterator<Item = (Range<usize>,
 
 /// Runs one task with the kernels of `s` (monomorphised per path in [`dispatch`]).
 #[inline(always)]
-fn run_task<S: Simd>(s: S, jobs: &[Job<'_>], task: &Task, sc: &mut Scratch, sinks: &mut [Sink<'_>]) {
+fn run_task<S: Simd>(
+    s: S,
+    jobs: &[Job<'_>],
+    task: &Task,
+    sc: &mut Scratch,
+    sinks: &mut [Sink<'_>],
+) {
     match task {
         Task::Single { gyro, revs } => {
             let job = &jobs[*gyro];
@@ -406,7 +437,16 @@ fn run_task<S: Simd>(s: S, jobs: &[Job<'_>], task: &Task, sc: &mut Scratch, sink
                         angle32::span(s, k, &job.table, x, lo, rs, &mut sc.narrow, out);
                     }
                     Kernel::Wide(k) => {
-                        wide::span(k, &job.table, &job.channel, lo, hi - lo + 1, rs, &mut sc.wide, out);
+                        wide::span(
+                            k,
+                            &job.table,
+                            &job.channel,
+                            lo,
+                            hi - lo + 1,
+                            rs,
+                            &mut sc.wide,
+                            out,
+                        );
                     }
                 }
             }
@@ -430,15 +470,22 @@ fn run_task<S: Simd>(s: S, jobs: &[Job<'_>], task: &Task, sc: &mut Scratch, sink
             };
             let stride = first.stride;
             let t = sized(&mut sc.transposed, n * width);
-            // Blocked transpose: one row (`width` contiguous gyros) at a time.
-            for (row, chunk) in all[first.offset + rows_lo * stride..]
-                .chunks(stride)
-                .take(n)
-                .enumerate()
-            {
-                for (k, &v) in chunk[..width].iter().enumerate() {
-                    t[k * n + row] = v;
+            // Blocked transpose: blocks of TRANSPOSE_ROWS rows (their `width`
+            // gyros are one 64-byte line per row, 16 KiB per block: L1) are
+            // read once from memory, then copied out column by column into
+            // `width` sequential streams.
+            let src = &all[first.offset + rows_lo * stride..];
+            let mut r0 = 0;
+            while r0 < n {
+                let rows = TRANSPOSE_ROWS.min(n - r0);
+                let block = &src[r0 * stride..(r0 + rows - 1) * stride + width];
+                for k in 0..width {
+                    let column = &mut t[k * n + r0..k * n + r0 + rows];
+                    for (r, v) in column.iter_mut().enumerate() {
+                        *v = block[r * stride + k];
+                    }
                 }
+                r0 += rows;
             }
             let t = &*t;
             for (k, ((g, r), out)) in gyros.clone().zip(revs).zip(sinks.iter_mut()).enumerate() {

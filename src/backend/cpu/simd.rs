@@ -212,7 +212,8 @@ mod x86 {
     impl Avx2 {
         /// The token, when the CPU has AVX2 and FMA.
         pub fn new() -> Option<Avx2> {
-            (is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma")).then_some(Avx2(()))
+            (is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma"))
+                .then_some(Avx2(()))
         }
     }
 
@@ -295,7 +296,10 @@ mod x86 {
                 let ab = _mm256_hadd_ps(v[0], v[1]);
                 let cd = _mm256_hadd_ps(v[2], v[3]);
                 let abcd = _mm256_hadd_ps(ab, cd);
-                let sum = _mm_add_ps(_mm256_castps256_ps128(abcd), _mm256_extractf128_ps::<1>(abcd));
+                let sum = _mm_add_ps(
+                    _mm256_castps256_ps128(abcd),
+                    _mm256_extractf128_ps::<1>(abcd),
+                );
                 let mut out = [0.0f64; 4];
                 _mm256_storeu_pd(out.as_mut_ptr(), _mm256_cvtps_pd(sum));
                 out
@@ -383,7 +387,12 @@ mod x86 {
         fn and(self, a: __m512, m: __m512) -> __m512 {
             // SAFETY: AVX-512F detected (token); the bitwise and of the
             // integer view (`_mm512_and_ps` needs AVX-512DQ).
-            unsafe { _mm512_castsi512_ps(_mm512_and_si512(_mm512_castps_si512(a), _mm512_castps_si512(m))) }
+            unsafe {
+                _mm512_castsi512_ps(_mm512_and_si512(
+                    _mm512_castps_si512(a),
+                    _mm512_castps_si512(m),
+                ))
+            }
         }
         #[inline(always)]
         fn reduce4(self, v: [__m512; 4]) -> [f64; 4] {

@@ -97,7 +97,13 @@ impl PhaseTable {
     ///
     /// `k = [Σ y₄·cos a_j, Σ y₄·sin a_j, Σ y₄², Σ (θ(t+2h) − θ(t))]` in the
     /// kernel's unit, where `y₄ = 4·y`; `scale` converts that unit to radians.
-    pub fn finish(&self, rev: &Revolution, k: [f64; 4], scale: f64, cache: &mut Rotation) -> RevStats {
+    pub fn finish(
+        &self,
+        rev: &Revolution,
+        k: [f64; 4],
+        scale: f64,
+        cache: &mut Rotation,
+    ) -> RevStats {
         let count = rev.end - rev.start;
         let delta = self.omega_per_sample * (rev.start as f64 - rev.phase_zero);
         // Revolutions of a whole n share δ up to the rounding of p_k: reuse
@@ -109,7 +115,11 @@ impl PhaseTable {
             };
         }
         let (sd, cd) = cache.sin_cos;
-        let (cc, ss, cs) = (self.prefix_cc[count], self.prefix_ss[count], self.prefix_cs[count]);
+        let (cc, ss, cs) = (
+            self.prefix_cc[count],
+            self.prefix_ss[count],
+            self.prefix_cs[count],
+        );
         let q = 0.25 * scale;
         RevStats {
             count: count as u64,

@@ -16,13 +16,13 @@
 //! vectorises for the instruction set of the entry point ([`super::dispatch`]).
 //! A non-finite sample contributes a zero step, as in the reference.
 
+use super::Sink;
 use super::angle32::{LagMode, sized};
 use super::tables::{PhaseTable, Rotation};
 use crate::manifest::Quantity;
 use crate::npy::Samples;
 use crate::plan::{Lag, Plan, Revolution};
 use crate::recording::Channel;
-use super::Sink;
 
 /// `1.5·2⁵²`: adding and subtracting it rounds an f64 of magnitude < 2⁵¹ to an integer.
 const ROUND_MAGIC: f64 = 6_755_399_441_055_744.0;
@@ -108,7 +108,11 @@ impl Buffers {
 /// Copies samples `lo..lo + out.len()` of `channel` into `out` as f64 (exact).
 #[inline(always)]
 pub fn read_f64(channel: &Channel<'_>, lo: usize, out: &mut [f64]) {
-    let (start, stride, n) = (channel.offset + lo * channel.stride, channel.stride, out.len());
+    let (start, stride, n) = (
+        channel.offset + lo * channel.stride,
+        channel.stride,
+        out.len(),
+    );
     macro_rules! copy {
         ($s:expr) => {{
             let s = $s;
@@ -155,14 +159,17 @@ pub fn span(
 ) {
     let x = sized(&mut b.x, len);
     read_f64(channel, base, x);
-    let finite = x.iter().fold(0.0, |acc, v| acc + (v - v)) == 0.0;
+    let finite = x.iter().all(|v| v.is_finite());
     let invalid = sized(&mut b.invalid, revs.len());
     for (inv, rev) in invalid.iter_mut().zip(revs) {
         let (lo, hi) = rev.footprint;
         *inv = if finite {
             0
         } else {
-            x[lo - base..=hi - base].iter().filter(|v| !v.is_finite()).count() as u64
+            x[lo - base..=hi - base]
+                .iter()
+                .filter(|v| !v.is_finite())
+                .count() as u64
         };
     }
     let scale = match k.quantity {
@@ -208,7 +215,8 @@ pub fn span(
                 *s = wrap(x[i + 1] - x[i], period);
             }
             let steps = &*steps;
-            let interp = |c: [f64; 3], j: usize| c[0] * steps[j - 1] + c[1] * steps[j] + c[2] * steps[j + 1];
+            let interp =
+                |c: [f64; 3], j: usize| c[0] * steps[j - 1] + c[1] * steps[j] + c[2] * steps[j + 1];
             let full_frac = k.mode == LagMode::BothFrac;
             let d1 = sized(&mut b.d1, count);
             let d2 = sized(&mut b.d2, count);
