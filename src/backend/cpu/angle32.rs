@@ -30,6 +30,15 @@
 //!   is within 12·2⁻²⁴ ≈ 7·10⁻⁷ relative worst case, ~10⁻⁷ typical; the tilt
 //!   sums err by ~10⁻⁷ of the tilt itself, far below 0.01 µrad.
 //!
+//! - The compact form: for a span of whole even `n` whose every |D| is at
+//!   most [`COMPACT_LIMIT_RAD`] (1.7·10⁻² rad: any realistic bias at 2
+//!   rotations/s), one rounded f32 per difference is enough — its error
+//!   2⁻²⁴·|D| moves the tilt by ≤ 10⁻⁹ rad — and the low parts are dropped:
+//!   half the arithmetic and memory traffic. The wrap then uses the split
+//!   half period, `(a − k·H_hi) − (b + k·H_hi) − k·2H_lo`, exact by Sterbenz
+//!   because a small D across ±π puts both samples near ±π. The bound is
+//!   checked on the computed D; a span that exceeds it is redone exactly.
+//!
 //! Condition (as in METHOD §7): `|θ(t+h) − θ(t)| < π` (half the wrap period),
 //! so that `wrap(θ(t+h) − θ(t))` equals the reference's per-sample unwrap.
 
@@ -451,23 +460,33 @@ fn differences_for<S: Simd, const WRAP: bool>(
             // First the compact form, bounding |D| on the way (unless a
             // sample already shows it will not do).
             let likely = f64::from(sampled_bound(x, w1, n, k.wrap)) * k.scale <= COMPACT_LIMIT_RAD;
-            let mut bound = s.splat(if likely { 0.0 } else { f32::INFINITY });
-            let mut bound1 = 0.0f32;
-            // SAFETY: `for_each_vector` keeps i + LANES ≤ n: the loads end at
-            // n − 1 + h < x.len() (asserted), the stores inside d1h[..n]
-            // (sized above, borrowed by nothing else).
-            if !likely {
+            let bound = if !likely {
+                f64::INFINITY
             } else if n < lanes(s) {
+                let mut m = 0.0f32;
                 for i in 0..n {
-                    bound1 = bound1.max(unsafe { compact_body::<_, WRAP>(Scalar, p, w1, w, i) });
+                    // SAFETY: i + 1 ≤ n: the loads end at n − 1 + h < x.len()
+                    // (asserted), the store inside d1h[..n] (sized above).
+                    m = m.max(unsafe { compact_body::<_, WRAP>(Scalar, p, w1, w, i) });
                 }
+                f64::from(m) * k.scale
             } else {
-                for_each_vector!(s, n, |l, i| {
-                    let _ = l;
-                    bound = s.max(unsafe { compact_body::<_, WRAP>(s, p, w1, w, i) }, bound)
-                });
-            }
-            let bound = f64::from(s.hmax(bound).max(bound1)) * k.scale;
+                let mut m = s.splat(0.0);
+                let last = n - lanes(s);
+                let mut i = 0;
+                while i <= last {
+                    // SAFETY: i + LANES ≤ n: the loads end at n − 1 + h <
+                    // x.len() (asserted), the stores inside d1h[..n] (sized
+                    // above, borrowed by nothing else).
+                    m = s.max(unsafe { compact_body::<_, WRAP>(s, p, w1, w, i) }, m);
+                    i += lanes(s);
+                }
+                if i < n {
+                    // SAFETY: as above for the (overlapping) last vector at n − LANES.
+                    m = s.max(unsafe { compact_body::<_, WRAP>(s, p, w1, w, last) }, m);
+                }
+                f64::from(s.hmax(m)) * k.scale
+            };
             if bound <= COMPACT_LIMIT_RAD {
                 return true;
             }
