@@ -68,12 +68,22 @@ impl Default for BenchOptions {
             dtype: Dtype::F32,
             input: None,
             runs: 5,
-            backends: vec![BackendKind::Reference, BackendKind::Cpu],
+            backends: default_backends(),
             vs_numpy: false,
             json: false,
             work_dir: std::env::temp_dir().join("spinoff-bench"),
         }
     }
+}
+
+/// reference and cpu, plus gpu when a real (non-CPU-emulation) adapter exists:
+/// lavapipe streams at a few MB/s, too slow for a default bench.
+fn default_backends() -> Vec<BackendKind> {
+    let mut kinds = vec![BackendKind::Reference, BackendKind::Cpu];
+    if crate::gpu::probe().is_ok_and(|a| !a.is_cpu) {
+        kinds.push(BackendKind::Gpu);
+    }
+    kinds
 }
 
 /// Median and spread of a set of measurements.
@@ -214,6 +224,9 @@ pub struct BenchReport {
     pub end_to_end: Option<EndToEnd>,
     /// The numpy peer, when asked for.
     pub numpy: Option<NumpyTiming>,
+    /// The GPU's kernel-only (data resident), end-to-end (from the mmap) and
+    /// upload timings, measured in the same run, when the gpu backend ran.
+    pub gpu: Option<crate::gpu::GpuBenchTimes>,
     /// Backends asked for that could not run, with the reason.
     pub skipped: Vec<String>,
 }
@@ -339,6 +352,11 @@ pub fn run_bench(opts: &BenchOptions) -> Result<BenchReport> {
     } else {
         None
     };
+    let gpu = if timings.iter().any(|t| t.backend == "gpu") {
+        Some(crate::gpu::bench_gpu(&channels, &plans)?)
+    } else {
+        None
+    };
     Ok(BenchReport {
         machine: machine(cpu.path()),
         input,
@@ -346,6 +364,7 @@ pub fn run_bench(opts: &BenchOptions) -> Result<BenchReport> {
         backends: timings,
         end_to_end,
         numpy,
+        gpu,
         skipped,
     })
 }
@@ -874,6 +893,31 @@ impl fmt::Display for BenchReport {
                     "numpy vs cpu: largest per-revolution tilt difference {d:.2e} µrad"
                 )?;
             }
+        }
+        if let Some(g) = &self.gpu {
+            writeln!(f)?;
+            writeln!(f, "gpu on {}", g.adapter)?;
+            let gbs = |s: f64| g.input_bytes as f64 / s.max(1e-12) / 1e9;
+            writeln!(
+                f,
+                "  kernel only (data resident) {:.3} s = {:.2} GB/s of input",
+                g.kernel_s,
+                gbs(g.kernel_s)
+            )?;
+            writeln!(
+                f,
+                "  end to end (from the mmap)  {:.3} s = {:.2} GB/s of input",
+                g.end_to_end_s,
+                gbs(g.end_to_end_s)
+            )?;
+            writeln!(
+                f,
+                "  upload alone                {:.3} s = {:.2} GB/s ({} bytes uploaded); end to end streams at {:.0}% of that bandwidth",
+                g.upload_s,
+                g.upload_gb_per_s,
+                g.uploaded_bytes,
+                100.0 * g.upload_s / g.end_to_end_s.max(1e-12)
+            )?;
         }
         if let Some(e) = &self.end_to_end {
             writeln!(f, "end-to-end: {}", e.how)?;

@@ -49,6 +49,8 @@ pub struct Summary {
     pub backend_detail: String,
     /// Why that backend was chosen.
     pub backend_selection: String,
+    /// The GPU adapter (name, API, device type, driver) when the gpu backend ran.
+    pub adapter: Option<crate::gpu::AdapterSummary>,
     /// Bytes of sample data processed.
     pub bytes_processed: u64,
     /// Wall time of the backend's statistics, s.
@@ -269,6 +271,7 @@ pub fn process(
         backend: backend.name().to_string(),
         backend_detail: backend.describe(),
         backend_selection: selection.to_string(),
+        adapter: backend.adapter(),
         bytes_processed,
         kernel_s,
         wall_s: wall.elapsed().as_secs_f64(),

@@ -24,6 +24,11 @@ pub trait Backend: Send + Sync {
     /// One line saying what runs (SIMD path, adapter…), for summaries.
     fn describe(&self) -> String;
 
+    /// The GPU adapter the backend runs on, if it is a GPU backend.
+    fn adapter(&self) -> Option<crate::gpu::AdapterSummary> {
+        None
+    }
+
     /// The statistics of every revolution of `plan`, in order.
     fn revolution_stats(&self, channel: &Channel<'_>, plan: &Plan) -> Result<Vec<RevStats>>;
 

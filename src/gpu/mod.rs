@@ -299,6 +299,10 @@ impl Backend for GpuBackend {
         "gpu"
     }
 
+    fn adapter(&self) -> Option<AdapterSummary> {
+        Some(GpuBackend::adapter(self).clone())
+    }
+
     fn describe(&self) -> String {
         format!("wgpu compute on {}", self.adapter())
     }

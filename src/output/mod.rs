@@ -334,6 +334,7 @@ reverse = "rev<&>"
             kernel_gb_per_s: 2.5e-6,
             earth_corrected: false,
             timing: None,
+            adapter: None,
         };
         Results {
             gyro_names,
