@@ -540,7 +540,7 @@ fn chunk_size_is_bounded() {
 /// chunking, checked against the reference. Slow on lavapipe (CI runs it with
 /// `--ignored`).
 #[test]
-#[ignore = "about 3 min on lavapipe: .ci/run runs it with --ignored"]
+#[ignore = "about 95 s on lavapipe: .ci/run runs it with --ignored"]
 fn one_gib_recording() {
     let Some(gpu) = gpu(GpuOptions::default()) else {
         return;
