@@ -602,11 +602,9 @@ impl NpyFile {
     }
 }
 
-/// Builds a version 1.0 `.npy` header for `descr` (a Python literal, e.g.
-/// `'<f4'` with quotes, or a structured list) and `shape`, padded so the data
-/// starts at a multiple of 64 bytes.
-pub fn header_bytes(descr_literal: &str, shape: &[usize]) -> Vec<u8> {
-    let shape_text = match shape {
+/// A shape as the Python tuple literal numpy writes: `(5,)`, `(2, 3)`.
+pub fn shape_literal(shape: &[usize]) -> String {
+    match shape {
         [one] => format!("({one},)"),
         dims => format!(
             "({})",
@@ -615,7 +613,14 @@ pub fn header_bytes(descr_literal: &str, shape: &[usize]) -> Vec<u8> {
                 .collect::<Vec<_>>()
                 .join(", ")
         ),
-    };
+    }
+}
+
+/// Builds a version 1.0 `.npy` header for `descr` (a Python literal, e.g.
+/// `'<f4'` with quotes, or a structured list) and `shape`, padded so the data
+/// starts at a multiple of 64 bytes.
+pub fn header_bytes(descr_literal: &str, shape: &[usize]) -> Vec<u8> {
+    let shape_text = shape_literal(shape);
     let mut dict =
         format!("{{'descr': {descr_literal}, 'fortran_order': False, 'shape': {shape_text}, }}");
     // Version 1 has a 2-byte header length (prefix 10 bytes); a longer

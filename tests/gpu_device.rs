@@ -66,7 +66,7 @@ fn generate(dir: &std::path::Path, samples: usize) -> PathBuf {
 }
 
 #[test]
-#[ignore]
+#[ignore = "needs a real GPU and ≥ 8 GiB: run by benches/gpu_device_check.sh on a device machine"]
 fn large_recording_bench() {
     let gib: f64 = std::env::var("SPINOFF_DEVICE_GIB")
         .ok()

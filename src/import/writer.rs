@@ -20,16 +20,7 @@ pub const HEADER_LEN: usize = 128;
 /// bytes long (magic and length prefix included); `None` if it does not fit
 /// or `len` is not a multiple of 64.
 pub fn header_exact(dtype: Dtype, shape: &[usize], len: usize) -> Option<Vec<u8>> {
-    let shape_text = match shape {
-        [one] => format!("({one},)"),
-        dims => format!(
-            "({})",
-            dims.iter()
-                .map(|d| d.to_string())
-                .collect::<Vec<_>>()
-                .join(", ")
-        ),
-    };
+    let shape_text = crate::npy::shape_literal(shape);
     let mut dict = format!(
         "{{'descr': '{}', 'fortran_order': False, 'shape': {shape_text}, }}",
         dtype.descr()
