@@ -186,6 +186,10 @@ pub struct ErrorModel {
 
 /// One `[[gyro]]`: a channel on its own turntable (or one side of a
 /// counter-rotating mechanism).
+///
+/// The overrides repeat [`ErrorModel`]'s fields rather than `#[serde(flatten)]`
+/// it, because serde cannot combine `flatten` with `deny_unknown_fields`, and a
+/// misspelt override must stay an error.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct GyroConfig {

@@ -89,6 +89,20 @@ pub enum LagMode {
     BothFrac,
 }
 
+impl LagMode {
+    /// The arrangement of `plan`'s lags.
+    pub fn of(plan: &Plan) -> LagMode {
+        let (h, f) = (plan.half, plan.full);
+        if !h.is_fractional() && !f.is_fractional() && f.whole == 2 * h.whole {
+            LagMode::Even
+        } else if f.is_fractional() {
+            LagMode::BothFrac
+        } else {
+            LagMode::HalfFrac
+        }
+    }
+}
+
 /// The split wrap period in the stored unit.
 #[derive(Clone, Copy, Debug)]
 pub struct Wrap32 {
@@ -129,31 +143,32 @@ pub struct Angle32 {
     pub reach: usize,
 }
 
-fn interp_coefficients(lag: &Lag) -> [f32; 3] {
+/// The cubic interpolation written on differences from the base sample:
+/// `θ(j + u) − θ(j) = c0·(θ[j] − θ[j−1]) + c1·(θ[j+1] − θ[j]) + c2·(θ[j+2] − θ[j+1])`
+/// (all zero for a whole lag).
+pub(crate) fn interp_coefficients(lag: &Lag) -> [f64; 3] {
     if !lag.is_fractional() {
         return [0.0; 3];
     }
     let w = lag.cubic_weights();
-    [(-w[0]) as f32, (w[2] + w[3]) as f32, w[3] as f32]
+    [-w[0], w[2] + w[3], w[3]]
+}
+
+fn interp_coefficients_f32(lag: &Lag) -> [f32; 3] {
+    interp_coefficients(lag).map(|c| c as f32)
 }
 
 impl Angle32 {
     /// The kernel parameters for `plan` with samples wrapping at `wrap_period` (stored unit).
     pub fn new(plan: &Plan, wrap_period: Option<f64>, scale: f64) -> Angle32 {
         let (h, f) = (plan.half, plan.full);
-        let mode = if !h.is_fractional() && !f.is_fractional() && f.whole == 2 * h.whole {
-            LagMode::Even
-        } else if f.is_fractional() {
-            LagMode::BothFrac
-        } else {
-            LagMode::HalfFrac
-        };
+        let mode = LagMode::of(plan);
         Angle32 {
             w1: h.whole,
             w2: f.whole,
             mode,
-            i1: interp_coefficients(&h),
-            i2: interp_coefficients(&f),
+            i1: interp_coefficients_f32(&h),
+            i2: interp_coefficients_f32(&f),
             wrap: wrap_period.map(Wrap32::new),
             scale,
             reach: f.reach(),

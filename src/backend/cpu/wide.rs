@@ -17,11 +17,11 @@
 //! A non-finite sample contributes a zero step, as in the reference.
 
 use super::Sink;
-use super::angle32::{LagMode, sized};
+use super::angle32::{LagMode, interp_coefficients, sized};
 use super::tables::{PhaseTable, Rotation};
 use crate::manifest::Quantity;
 use crate::npy::Samples;
-use crate::plan::{Lag, Plan, Revolution};
+use crate::plan::{Plan, Revolution};
 use crate::recording::Channel;
 
 /// `1.5·2⁵²`: adding and subtracting it rounds an f64 of magnitude < 2⁵¹ to an integer.
@@ -48,25 +48,11 @@ pub struct Wide {
     pub reach: usize,
 }
 
-fn interp_coefficients(lag: &Lag) -> [f64; 3] {
-    if !lag.is_fractional() {
-        return [0.0; 3];
-    }
-    let w = lag.cubic_weights();
-    [-w[0], w[2] + w[3], w[3]]
-}
-
 impl Wide {
     /// The kernel parameters for `channel` and `plan`.
     pub fn new(plan: &Plan, channel: &Channel<'_>) -> Wide {
         let (h, f) = (plan.half, plan.full);
-        let mode = if !h.is_fractional() && !f.is_fractional() && f.whole == 2 * h.whole {
-            LagMode::Even
-        } else if f.is_fractional() {
-            LagMode::BothFrac
-        } else {
-            LagMode::HalfFrac
-        };
+        let mode = LagMode::of(plan);
         Wide {
             w1: h.whole,
             w2: f.whole,
