@@ -96,7 +96,7 @@ pub struct Pick {
 }
 
 /// One revolution of one gyro.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Revolution {
     /// Revolution number, counted from the first phase-0 instant; −1 for the
     /// leading partial revolution.
@@ -142,7 +142,7 @@ pub struct Plan {
     /// Sample position (fractional) of the first phase-0 instant at t ≥ 0, `p_0`.
     pub first_phase_zero: f64,
     /// The revolutions, in order.
-    pub revolutions: Vec<Revolution>,
+    pub revolutions: Revolutions,
 }
 
 /// Why a plan cannot be made.
@@ -197,7 +197,18 @@ impl Plan {
         let phase0_rad = gyro.phase0_deg.to_radians();
         let reach = full.reach();
         let last_window_start = len.checked_sub(1 + reach);
-        let mut plan = Plan {
+        // First phase-0 instant at t ≥ 0: φ0 + ωr·t ≡ 0 (mod 2π).
+        let t0_fraction = (-phase0_rad * f.signum()).rem_euclid(TAU) / TAU;
+        let p0 = t0_fraction * n;
+        let p0 = if p0 >= n { 0.0 } else { p0 };
+        let revolutions = Revolutions::new(Geometry {
+            n,
+            p0,
+            forward: f > 0.0,
+            last: last_window_start,
+            reach,
+        });
+        Ok(Plan {
             sample_rate_hz,
             rotation_hz: f,
             phase0_rad,
@@ -207,87 +218,9 @@ impl Plan {
             len,
             last_window_start,
             quantity,
-            first_phase_zero: 0.0,
-            revolutions: Vec::new(),
-        };
-        // First phase-0 instant at t ≥ 0: φ0 + ωr·t ≡ 0 (mod 2π).
-        let t0_fraction = (-phase0_rad * f.signum()).rem_euclid(TAU) / TAU;
-        let p0 = t0_fraction * n;
-        let p0 = if p0 >= n { 0.0 } else { p0 };
-        plan.first_phase_zero = p0;
-        let Some(last) = last_window_start else {
-            return Ok(plan);
-        };
-        let ceil = |x: f64| x.ceil().max(0.0) as usize;
-        let first = ceil(p0);
-        if first > 0 {
-            let end = first.min(last + 1);
-            plan.push_revolution(-1, 0, end, false, p0 - n);
-        }
-        let mut k: i64 = 0;
-        loop {
-            let pk = p0 + k as f64 * n;
-            let start = ceil(pk);
-            if start > last {
-                break;
-            }
-            let end_full = ceil(pk + n);
-            let complete = end_full - 1 <= last;
-            plan.push_revolution(k, start, end_full.min(last + 1), complete, pk);
-            if !complete {
-                break;
-            }
-            k += 1;
-        }
-        Ok(plan)
-    }
-
-    fn push_revolution(
-        &mut self,
-        index: i64,
-        start: usize,
-        end: usize,
-        complete: bool,
-        phase_zero: f64,
-    ) {
-        let last = self.last_window_start.unwrap_or(0);
-        let n = self.samples_per_revolution;
-        let mut picks = [None; 4];
-        for (q, pick) in picks.iter_mut().enumerate() {
-            // Phase q·π/2 is reached q/4 of a period after phase 0 going
-            // forward, (4 − q)/4 going backward.
-            let quarters = if self.rotation_hz > 0.0 {
-                q
-            } else {
-                (4 - q) % 4
-            };
-            let x = phase_zero + quarters as f64 * n / 4.0;
-            if x < 0.0 {
-                continue;
-            }
-            let sample = x.floor() as usize;
-            let frac = x - x.floor();
-            let needed = if frac == 0.0 { sample } else { sample + 1 };
-            if needed <= last {
-                *pick = Some(Pick { sample, frac });
-            }
-        }
-        let reach = self.full.reach();
-        let mut lo = start;
-        let mut hi = end.saturating_sub(1) + reach;
-        for p in picks.iter().flatten() {
-            lo = lo.min(p.sample);
-            hi = hi.max(p.sample + usize::from(p.frac != 0.0) + reach);
-        }
-        self.revolutions.push(Revolution {
-            index,
-            start,
-            end,
-            complete,
-            phase_zero,
-            picks,
-            footprint: (lo, hi),
-        });
+            first_phase_zero: p0,
+            revolutions,
+        })
     }
 
     /// The signed turntable rate ωr, rad/s.
@@ -322,6 +255,236 @@ impl Plan {
 
     /// Number of complete revolutions.
     pub fn complete_revolutions(&self) -> usize {
-        self.revolutions.iter().filter(|r| r.complete).count()
+        self.revolutions.complete()
+    }
+}
+
+/// What locating a revolution needs: everything about the plan's index
+/// arithmetic, in one copyable value.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Geometry {
+    /// Samples per revolution.
+    n: f64,
+    /// First phase-0 instant `p_0` (samples).
+    p0: f64,
+    /// Forward rotation (ωr > 0).
+    forward: bool,
+    /// The last window start with its whole stencil in the data.
+    last: Option<usize>,
+    /// The stencil's reach past a window start.
+    reach: usize,
+}
+
+impl Geometry {
+    /// `ceil(x)` as an index (negative positions count as 0).
+    fn ceil(x: f64) -> usize {
+        x.ceil().max(0.0) as usize
+    }
+
+    /// `p_k = p_0 + k·n`.
+    fn phase_zero(&self, k: i64) -> f64 {
+        self.p0 + k as f64 * self.n
+    }
+
+    /// Whether revolution `k ≥ 0` has every window start inside the data.
+    fn is_complete(&self, k: i64, last: usize) -> bool {
+        Geometry::ceil(self.phase_zero(k) + self.n) - 1 <= last
+    }
+
+    /// Revolution `k` (−1: the leading partial), with its picks and footprint.
+    fn revolution(&self, k: i64) -> Revolution {
+        let last = self.last.unwrap_or(0);
+        let n = self.n;
+        let (start, end, complete, phase_zero) = if k < 0 {
+            let first = Geometry::ceil(self.p0);
+            (0, first.min(last + 1), false, self.p0 - n)
+        } else {
+            let pk = self.phase_zero(k);
+            let end_full = Geometry::ceil(pk + n);
+            (
+                Geometry::ceil(pk),
+                end_full.min(last + 1),
+                end_full - 1 <= last,
+                pk,
+            )
+        };
+        let mut picks = [None; 4];
+        for (q, pick) in picks.iter_mut().enumerate() {
+            // Phase q·π/2 is reached q/4 of a period after phase 0 going
+            // forward, (4 − q)/4 going backward.
+            let quarters = if self.forward { q } else { (4 - q) % 4 };
+            let x = phase_zero + quarters as f64 * n / 4.0;
+            if x < 0.0 {
+                continue;
+            }
+            let sample = x.floor() as usize;
+            let frac = x - x.floor();
+            let needed = if frac == 0.0 { sample } else { sample + 1 };
+            if needed <= last {
+                *pick = Some(Pick { sample, frac });
+            }
+        }
+        let mut lo = start;
+        let mut hi = end.saturating_sub(1) + self.reach;
+        for p in picks.iter().flatten() {
+            lo = lo.min(p.sample);
+            hi = hi.max(p.sample + usize::from(p.frac != 0.0) + self.reach);
+        }
+        Revolution {
+            index: k,
+            start,
+            end,
+            complete,
+            phase_zero,
+            picks,
+            footprint: (lo, hi),
+        }
+    }
+}
+
+/// A plan's revolutions, in order: computed when asked for, not stored
+/// (at 2 rotations/s a 4 Mi-sample gyro has 84 k of them, and storing 152
+/// bytes each would cost more than reading the data). `get(i)` is O(1) and
+/// gives exactly the revolution a sequential walk would: the leading
+/// partial one (index −1) when the first phase-0 instant is after sample 0,
+/// then `k = 0, 1, …` while their first window start is inside the data,
+/// ending after the first incomplete one.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Revolutions {
+    geometry: Geometry,
+    /// Whether position 0 is the leading partial revolution.
+    leading: bool,
+    /// Revolutions `k = 0 .. regular` (the last may be a trailing partial one).
+    regular: usize,
+    /// How many of them are complete (all but possibly the last).
+    complete: usize,
+}
+
+impl Revolutions {
+    fn new(geometry: Geometry) -> Revolutions {
+        let Some(last) = geometry.last else {
+            return Revolutions {
+                geometry,
+                leading: false,
+                regular: 0,
+                complete: 0,
+            };
+        };
+        let leading = Geometry::ceil(geometry.p0) > 0;
+        // Completeness is monotone in k: the complete ones are k < K. Start
+        // from the estimate and step to the exact boundary with the same
+        // predicate the revolutions use.
+        let estimate = ((last as f64 + 1.0 - geometry.p0) / geometry.n - 1.0).max(0.0) as i64;
+        let mut k = estimate;
+        while k > 0 && !geometry.is_complete(k - 1, last) {
+            k -= 1;
+        }
+        while geometry.is_complete(k, last) {
+            k += 1;
+        }
+        let complete = k as usize;
+        // The first incomplete one is kept when it has a window start.
+        let trailing = Geometry::ceil(geometry.phase_zero(k)) <= last;
+        Revolutions {
+            geometry,
+            leading,
+            regular: complete + usize::from(trailing),
+            complete,
+        }
+    }
+
+    /// Number of revolutions (partial ones included).
+    pub fn len(&self) -> usize {
+        usize::from(self.leading) + self.regular
+    }
+
+    /// Whether there are none (a channel shorter than one stencil).
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// An upper bound on any revolution's window starts: `⌈n⌉` (a complete
+    /// revolution holds `⌈p_k + n⌉ − ⌈p_k⌉` of them, a partial one fewer).
+    pub fn max_window_starts(&self) -> usize {
+        if self.is_empty() {
+            0
+        } else {
+            self.geometry.n.ceil() as usize
+        }
+    }
+
+    /// Number of complete revolutions.
+    pub fn complete(&self) -> usize {
+        self.complete
+    }
+
+    /// The revolution at position `i` (panics past the end, like indexing).
+    pub fn get(&self, i: usize) -> Revolution {
+        assert!(
+            i < self.len(),
+            "revolution {i} of a plan with {} revolutions",
+            self.len()
+        );
+        self.geometry
+            .revolution(i as i64 - i64::from(self.leading))
+    }
+
+    /// The revolutions at positions `range`, in order.
+    pub fn range(&self, range: std::ops::Range<usize>) -> Iter<'_> {
+        assert!(range.end <= self.len() || range.is_empty());
+        Iter { revs: self, range }
+    }
+
+    /// All revolutions, in order.
+    pub fn iter(&self) -> Iter<'_> {
+        self.range(0..self.len())
+    }
+
+    /// The first position whose revolution fails `pred`, for a `pred` that
+    /// holds on a prefix (binary search, like `slice::partition_point`).
+    pub fn partition_point(&self, pred: impl Fn(&Revolution) -> bool) -> usize {
+        let (mut lo, mut hi) = (0, self.len());
+        while lo < hi {
+            let mid = lo + (hi - lo) / 2;
+            if pred(&self.get(mid)) {
+                lo = mid + 1;
+            } else {
+                hi = mid;
+            }
+        }
+        lo
+    }
+}
+
+/// An iterator over some of a plan's [`Revolutions`].
+#[derive(Clone, Debug)]
+pub struct Iter<'a> {
+    revs: &'a Revolutions,
+    range: std::ops::Range<usize>,
+}
+
+impl Iterator for Iter<'_> {
+    type Item = Revolution;
+    fn next(&mut self) -> Option<Revolution> {
+        self.range.next().map(|i| self.revs.get(i))
+    }
+    fn size_hint(&self) -> (usize, Option<usize>) {
+        self.range.size_hint()
+    }
+}
+
+impl DoubleEndedIterator for Iter<'_> {
+    fn next_back(&mut self) -> Option<Revolution> {
+        self.range.next_back().map(|i| self.revs.get(i))
+    }
+}
+
+impl ExactSizeIterator for Iter<'_> {}
+
+impl<'a> IntoIterator for &'a Revolutions {
+    type Item = Revolution;
+    type IntoIter = Iter<'a>;
+    fn into_iter(self) -> Iter<'a> {
+        self.iter()
     }
 }

@@ -137,7 +137,7 @@ pub fn gyro_rows(
     plan.revolutions
         .iter()
         .zip(stats)
-        .map(|(rev, st): (&Revolution, &RevStats)| {
+        .map(|(rev, st): (Revolution, &RevStats)| {
             let f = fit(st, gain);
             let valid = st.is_valid() && f.conditioned;
             let nan_unless = |x: f64| if valid { x } else { f64::NAN };

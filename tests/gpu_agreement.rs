@@ -233,7 +233,7 @@ fn compare(label: &str, plan: &Plan, reference: &[RevStats], gpu: &[RevStats]) -
     let gain = plan.fundamental_gain();
     let mut worst = 0.0f64;
     for (k, (r, g)) in reference.iter().zip(gpu).enumerate() {
-        let at = format!("{label}, revolution {k} ({:?})", plan.revolutions[k]);
+        let at = format!("{label}, revolution {k} ({:?})", plan.revolutions.get(k));
         assert_eq!(r.count, g.count, "{at}: count");
         assert_eq!(r.rate_count, g.rate_count, "{at}: rate_count");
         assert_eq!(r.invalid, g.invalid, "{at}: invalid");

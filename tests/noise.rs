@@ -102,7 +102,7 @@ fn scatter_matches_the_noise_model_for_every_preset() {
                 };
                 let plan = &res.plans[g];
                 let rev = plan.revolutions.iter().find(|r| r.index == 1).unwrap();
-                let (pz, px) = predicted_std(plan, rev, &noise);
+                let (pz, px) = predicted_std(plan, &rev, &noise);
                 let s = &res.summary.gyros[g];
                 let (mz, mx) = (s.tilt_z_urad.std * 1e-6, s.tilt_x_urad.std * 1e-6);
                 assert!(s.tilt_z_urad.count as f64 >= revolutions - 2.0);

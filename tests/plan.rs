@@ -1,7 +1,7 @@
 //! Revolution boundaries, partial revolutions and pick instants (DESIGN §1).
 
 use spinoff::manifest::{GyroEntry, Quantity};
-use spinoff::plan::{Lag, Plan, PlanError};
+use spinoff::plan::{Lag, Pick, Plan, PlanError, Revolution};
 
 fn gyro(rotation_hz: f64, phase0_deg: f64) -> GyroEntry {
     GyroEntry {
@@ -28,8 +28,9 @@ fn revolutions_tile_the_window_starts() {
         let last = p.last_window_start.unwrap();
         assert_eq!(last, len - 1 - p.full.reach());
         // Contiguous, ordered, starting at 0; every complete one holds n or n+1 starts.
-        assert_eq!(p.revolutions[0].start, 0);
-        for w in p.revolutions.windows(2) {
+        let revs: Vec<Revolution> = p.revolutions.iter().collect();
+        assert_eq!(revs[0].start, 0);
+        for w in revs.windows(2) {
             assert_eq!(w[0].end, w[1].start);
             assert_eq!(w[0].index + 1, w[1].index);
         }
@@ -41,7 +42,7 @@ fn revolutions_tile_the_window_starts() {
             }
             // The phase at the first start of revolution k ≥ 0 lies in [0, 2π) (signed).
             if r.index >= 0 {
-                let phi = p.phase_rad(r, r.start);
+                let phi = p.phase_rad(&r, r.start);
                 assert!(
                     phi.abs() < std::f64::consts::TAU / n * 1.000001 + 1e-12,
                     "phase {phi}"
@@ -49,7 +50,7 @@ fn revolutions_tile_the_window_starts() {
             }
         }
         // Leading partial exactly when the first phase-0 instant is after sample 0.
-        assert_eq!(p.revolutions[0].index == -1, p.first_phase_zero > 0.0);
+        assert_eq!(revs[0].index == -1, p.first_phase_zero > 0.0);
         // Phase zero: φ0 + ωr·p0/fs ≡ 0 (mod 2π).
         let phase = phase0.to_radians() + p.omega_r() * p.first_phase_zero / fs;
         let r = phase.rem_euclid(std::f64::consts::TAU);
@@ -77,7 +78,7 @@ fn picks_fall_at_quarter_phases_for_both_directions() {
         for (q, pick) in rev.picks.iter().enumerate() {
             let pick = pick.expect("interior revolution has all picks");
             let x = pick.sample as f64 + pick.frac;
-            let phi = p.phase_rad(rev, 0) + p.omega_r() * x / fs;
+            let phi = p.phase_rad(&rev, 0) + p.omega_r() * x / fs;
             // The revolution's own phase at the pick is q·π/2 (mod 2π).
             let target = q as f64 * std::f64::consts::FRAC_PI_2;
             let d = (phi - target).rem_euclid(std::f64::consts::TAU);
@@ -115,4 +116,106 @@ fn lags_and_refusals() {
     let p = Plan::new(&gyro(1.0, 0.0), 100.0, 50, Quantity::Angle).unwrap();
     assert!(p.revolutions.is_empty());
     assert_eq!(p.complete_revolutions(), 0);
+}
+
+/// The revolutions as a sequential walk finds them (DESIGN §1 read
+/// literally): the leading partial one, then k = 0, 1, … until a first
+/// window start leaves the data or a revolution is incomplete. `Plan` computes
+/// them on demand instead; this is the oracle it is checked against.
+fn walk(p: &Plan) -> Vec<Revolution> {
+    let Some(last) = p.last_window_start else {
+        return Vec::new();
+    };
+    let n = p.samples_per_revolution;
+    let reach = p.full.reach();
+    let ceil = |x: f64| x.ceil().max(0.0) as usize;
+    let make = |index: i64, start: usize, end: usize, complete: bool, pz: f64| {
+        let mut picks = [None; 4];
+        for (q, pick) in picks.iter_mut().enumerate() {
+            let quarters = if p.rotation_hz > 0.0 { q } else { (4 - q) % 4 };
+            let x = pz + quarters as f64 * n / 4.0;
+            if x < 0.0 {
+                continue;
+            }
+            let (sample, frac) = (x.floor() as usize, x - x.floor());
+            if sample + usize::from(frac != 0.0) <= last {
+                *pick = Some(Pick { sample, frac });
+            }
+        }
+        let mut lo = start;
+        let mut hi = end.saturating_sub(1) + reach;
+        for pk in picks.iter().flatten() {
+            lo = lo.min(pk.sample);
+            hi = hi.max(pk.sample + usize::from(pk.frac != 0.0) + reach);
+        }
+        Revolution {
+            index,
+            start,
+            end,
+            complete,
+            phase_zero: pz,
+            picks,
+            footprint: (lo, hi),
+        }
+    };
+    let p0 = p.first_phase_zero;
+    let mut out = Vec::new();
+    let first = ceil(p0);
+    if first > 0 {
+        out.push(make(-1, 0, first.min(last + 1), false, p0 - n));
+    }
+    let mut k = 0i64;
+    loop {
+        let pk = p0 + k as f64 * n;
+        let start = ceil(pk);
+        if start > last {
+            break;
+        }
+        let end_full = ceil(pk + n);
+        let complete = end_full - 1 <= last;
+        out.push(make(k, start, end_full.min(last + 1), complete, pk));
+        if !complete {
+            break;
+        }
+        k += 1;
+    }
+    out
+}
+
+#[test]
+fn on_demand_revolutions_equal_the_sequential_walk() {
+    let mut cases = 0;
+    for &f in &[2.0, -2.0, 1.96, -0.7, 0.3, 4.0, 0.05, 25.0, -3.3] {
+        for &phase0 in &[0.0, 10.0, 90.0, 200.0, -33.0, 359.9] {
+            // Lengths around the one-stencil minimum, around whole
+            // revolutions, and long enough for the estimate to matter.
+            let n = 100.0 / f64::abs(f);
+            let mut lens: Vec<usize> = vec![1, 5, 100, 2345, 100_003];
+            for m in [1.0, 2.0, 3.0, 50.0] {
+                let base = (m * n) as usize;
+                lens.extend(base.saturating_sub(3)..base + 4);
+            }
+            for len in lens {
+                let p = Plan::new(&gyro(f, phase0), 100.0, len, Quantity::Angle).unwrap();
+                let want = walk(&p);
+                let got: Vec<Revolution> = p.revolutions.iter().collect();
+                assert_eq!(got, want, "rate {f}, phase {phase0}, {len} samples");
+                assert_eq!(p.revolutions.len(), want.len());
+                assert_eq!(
+                    p.complete_revolutions(),
+                    want.iter().filter(|r| r.complete).count()
+                );
+                let longest = want.iter().map(|r| r.end - r.start).max().unwrap_or(0);
+                assert!(longest <= p.revolutions.max_window_starts());
+                // Reverse iteration and positions agree too.
+                let back: Vec<Revolution> = p.revolutions.iter().rev().collect();
+                assert!(back.iter().rev().eq(want.iter()));
+                for (i, r) in want.iter().enumerate().step_by(7) {
+                    assert_eq!(&p.revolutions.get(i), r);
+                }
+                cases += 1;
+            }
+        }
+    }
+    assert!(cases > 500, "{cases} cases");
 }

@@ -45,7 +45,7 @@ impl Backend for ReferenceBackend {
         Ok(plan
             .revolutions
             .iter()
-            .map(|rev| revolution(&theta, &invalid, plan, rev))
+            .map(|rev| revolution(&theta, &invalid, plan, &rev))
             .collect())
     }
 }

@@ -66,8 +66,8 @@ pub(crate) fn plan_chunks(
     }
     let reach = plan.full.reach();
     let windows_end = last + 1;
-    debug_assert_eq!(revs[0].start, 0);
-    debug_assert_eq!(revs[revs.len() - 1].end, windows_end);
+    debug_assert_eq!(revs.get(0).start, 0);
+    debug_assert_eq!(revs.get(revs.len() - 1).end, windows_end);
     let window_cap = max_samples.saturating_sub(reach);
     if window_cap == 0 {
         return Err(format!(
@@ -77,14 +77,14 @@ pub(crate) fn plan_chunks(
     let max_items = max_items.max(1);
 
     // Boundaries in window starts.
-    let mut bounds = vec![revs[0].start];
-    let mut w = revs[0].start;
+    let mut bounds = vec![revs.get(0).start];
+    let mut w = revs.get(0).start;
     let mut r = 0;
     while w < windows_end {
         let mut end = w;
         let mut items = 0;
         while r < revs.len() {
-            let seg_end = revs[r].end;
+            let seg_end = revs.get(r).end;
             let seg_items = (seg_end - end).div_ceil(tile);
             if seg_end - w <= window_cap && items + seg_items <= max_items {
                 end = seg_end;
@@ -196,7 +196,7 @@ mod tests {
             assert_eq!(c.lo, owned_end, "owned ranges partition the channel");
             owned_end = c.lo + c.owned;
             for (it, &r) in c.items.iter().zip(&c.item_rev) {
-                let rev = &p.revolutions[r as usize];
+                let rev = p.revolutions.get(r as usize);
                 let first = c.lo + it.start as usize;
                 assert_eq!(first - rev.start, it.table_offset as usize);
                 let last = first + it.count as usize - 1;
@@ -214,7 +214,7 @@ mod tests {
         let picks: usize = p
             .revolutions
             .iter()
-            .flat_map(|r| r.picks.iter().flatten())
+            .flat_map(|r| r.picks.into_iter().flatten())
             .map(|pk| if pk.frac == 0.0 { 1 } else { 2 })
             .sum();
         assert_eq!(chunks.iter().map(|c| c.picks.len()).sum::<usize>(), picks);

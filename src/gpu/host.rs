@@ -220,13 +220,7 @@ pub(crate) struct PhaseTable {
 impl PhaseTable {
     /// The table for the longest revolution of `plan`.
     pub fn new(plan: &Plan) -> PhaseTable {
-        let len = plan
-            .revolutions
-            .iter()
-            .map(|r| r.end - r.start)
-            .max()
-            .unwrap_or(0)
-            .max(1);
+        let len = plan.revolutions.max_window_starts().max(1);
         let beta = plan.omega_r() / plan.sample_rate_hz;
         let mut t = PhaseTable {
             trig: Vec::with_capacity(len),

@@ -792,7 +792,7 @@ fn assemble(job: &Job<'_, '_>) -> Vec<RevStats> {
         .zip(&job.acc)
         .map(|(rev, acc)| {
             let m = rev.end - rev.start;
-            let (sa, ca) = plan.phase_rad(rev, rev.start).sin_cos();
+            let (sa, ca) = plan.phase_rad(&rev, rev.start).sin_cos();
             let (yc, ys) = (acc.y_cos * scale, acc.y_sin * scale);
             let (cc, cs, ss) = (t.cc[m], t.cs[m], t.ss[m]);
             let mut picks = [f64::NAN; 4];

@@ -280,7 +280,7 @@ pub fn compare(case: &Case, plan: &Plan, want: &[RevStats], got: &[RevStats], wh
     let rows_want = gyro_rows(0, plan, want, None);
     let rows_got = gyro_rows(0, plan, got, None);
     for (k, (w, g)) in want.iter().zip(got).enumerate() {
-        let rev = &plan.revolutions[k];
+        let rev = &plan.revolutions.get(k);
         let at = || {
             format!(
                 "{what}: revolution {k} (index {}, starts {}..{})",

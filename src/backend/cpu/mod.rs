@@ -41,7 +41,7 @@ use super::Backend;
 use crate::error::{Error, Result};
 use crate::manifest::Quantity;
 use crate::npy::Samples;
-use crate::plan::Plan;
+use crate::plan::{Plan, Revolution};
 use crate::progress::Progress;
 use crate::recording::Channel;
 use crate::stats::RevStats;
@@ -218,6 +218,8 @@ pub struct Scratch {
     narrow: angle32::Buffers,
     wide: wide::Buffers,
     transposed: Vec<f32>,
+    /// The revolutions of the span at hand.
+    revs: Vec<Revolution>,
 }
 
 impl Scratch {
@@ -296,7 +298,7 @@ impl Task {
         let count = |g: usize, r: &Range<usize>| match (r.clone().next(), r.clone().last()) {
             (Some(a), Some(b)) => {
                 let revs = &jobs[g].plan.revolutions;
-                (revs[b].end - revs[a].start) as u64
+                (revs.get(b).end - revs.get(a).start) as u64
             }
             _ => 0,
         };
@@ -352,9 +354,8 @@ fn tasks(jobs: &[Job<'_>]) -> Vec<Task> {
             while r < revs.len() {
                 // Revolutions are in order: binary search, so that cutting
                 // the tasks does not read the whole plan.
-                let first = revs[r].start;
-                let e =
-                    (r + 1).max(r + revs[r..].partition_point(|v| v.end - first <= TASK_STARTS));
+                let first = revs.get(r).start;
+                let e = (r + 1).max(revs.partition_point(|v| v.start < first || v.end - first <= TASK_STARTS));
                 out.push(Task::Single {
                     gyro: g,
                     revs: r..e,
@@ -383,19 +384,18 @@ fn spans(
         if r >= revs.end {
             return None;
         }
-        let first = all[r].start;
+        let first = all.get(r).start;
         // A linear scan: these revolutions are read next anyway.
         let mut e = r + 1;
-        while e < revs.end && all[e].end - first <= target {
+        while e < revs.end && all.get(e).end - first <= target {
             e += 1;
         }
         // Footprints grow with the revolution index (each starts at most one
         // sample before its first window start and ends at most `reach`
         // after its last), so the first and last bound the span.
-        let (lo, hi) = (all[r].footprint.0, all[e - 1].footprint.1);
+        let (lo, hi) = (all.get(r).footprint.0, all.get(e - 1).footprint.1);
         debug_assert!(
-            all[r..e]
-                .iter()
+            all.range(r..e)
                 .all(|v| v.footprint.0 >= lo && v.footprint.1 <= hi)
         );
         let span = (r..e, (lo, hi));
@@ -418,7 +418,9 @@ fn run_task<S: Simd>(
             let job = &jobs[*gyro];
             let out = &mut sinks[0];
             for (r, (lo, hi)) in spans(job.plan, revs.clone()) {
-                let rs = &job.plan.revolutions[r];
+                sc.revs.clear();
+                sc.revs.extend(job.plan.revolutions.range(r));
+                let rs = &sc.revs[..];
                 match &job.kernel {
                     Kernel::Narrow(k) => {
                         let ch = &job.channel;
@@ -458,8 +460,8 @@ fn run_task<S: Simd>(
             for (g, r) in gyros.clone().zip(revs) {
                 if let (Some(a), Some(b)) = (r.clone().next(), r.clone().last()) {
                     let all = &jobs[g].plan.revolutions;
-                    rows_lo = rows_lo.min(all[a].footprint.0);
-                    rows_hi = rows_hi.max(all[b].footprint.1);
+                    rows_lo = rows_lo.min(all.get(a).footprint.0);
+                    rows_hi = rows_hi.max(all.get(b).footprint.1);
                 }
             }
             let n = rows_hi + 1 - rows_lo;
@@ -495,13 +497,15 @@ fn run_task<S: Simd>(
                 };
                 for (rr, (lo, hi)) in spans(job.plan, r.clone()) {
                     let x = &t[k * n + lo - rows_lo..=k * n + hi - rows_lo];
+                    sc.revs.clear();
+                    sc.revs.extend(job.plan.revolutions.range(rr));
                     angle32::span(
                         s,
                         kernel,
                         &job.table,
                         x,
                         lo,
-                        &job.plan.revolutions[rr],
+                        &sc.revs,
                         &mut sc.narrow,
                         out,
                     );

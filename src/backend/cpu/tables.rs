@@ -152,10 +152,10 @@ mod tests {
         let plan = Plan::new(&gyro, 100.0, 2000, Quantity::Angle).unwrap();
         let table = PhaseTable::new(&plan);
         for rev in &plan.revolutions {
-            let st = table.finish(rev, [0.0; 4], 1.0, &mut Rotation::default());
+            let st = table.finish(&rev, [0.0; 4], 1.0, &mut Rotation::default());
             let (mut cc, mut ss, mut cs) = (0.0, 0.0, 0.0);
             for i in rev.start..rev.end {
-                let (s, c) = plan.phase_rad(rev, i).sin_cos();
+                let (s, c) = plan.phase_rad(&rev, i).sin_cos();
                 cc += c * c;
                 ss += s * s;
                 cs += c * s;
