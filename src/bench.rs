@@ -474,6 +474,7 @@ fn end_to_end(manifest: &Path, work_dir: &Path, runs: usize, kernel_s: f64) -> R
             let opts = crate::output::OutputOptions {
                 revolutions_csv: false,
                 plot: false,
+                durable: false,
             };
             crate::output::write_results(&results, &out, &opts)?;
             t.push(start.elapsed().as_secs_f64());

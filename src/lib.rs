@@ -19,6 +19,7 @@ pub mod error;
 pub mod gpu;
 pub mod import;
 pub mod manifest;
+pub mod memory;
 pub mod npy;
 pub mod output;
 pub mod plan;

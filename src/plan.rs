@@ -276,9 +276,24 @@ struct Geometry {
 }
 
 impl Geometry {
-    /// `ceil(x)` as an index (negative positions count as 0).
+    /// `ceil(x)` as an index (negative positions count as 0). Written with
+    /// an integer conversion, exact for positions below 2⁵³: `f64::ceil`
+    /// is a libm call on the x86-64 baseline (no SSE4.1 `roundsd`), and
+    /// this runs several times per revolution.
+    #[inline]
     fn ceil(x: f64) -> usize {
-        x.ceil().max(0.0) as usize
+        if x <= 0.0 {
+            return 0;
+        }
+        // i64 conversions are single instructions; u64 ones are not.
+        let t = x as i64;
+        (t + i64::from((t as f64) < x)) as usize
+    }
+
+    /// `floor(x)` of a position `x ≥ 0`, as [`Geometry::ceil`].
+    #[inline]
+    fn floor(x: f64) -> usize {
+        x as i64 as usize
     }
 
     /// `p_k = p_0 + k·n`.
@@ -313,12 +328,12 @@ impl Geometry {
             // Phase q·π/2 is reached q/4 of a period after phase 0 going
             // forward, (4 − q)/4 going backward.
             let quarters = if self.forward { q } else { (4 - q) % 4 };
-            let x = phase_zero + quarters as f64 * n / 4.0;
+            let x = phase_zero + quarters as i64 as f64 * n / 4.0;
             if x < 0.0 {
                 continue;
             }
-            let sample = x.floor() as usize;
-            let frac = x - x.floor();
+            let sample = Geometry::floor(x);
+            let frac = x - sample as i64 as f64;
             let needed = if frac == 0.0 { sample } else { sample + 1 };
             if needed <= last {
                 *pick = Some(Pick { sample, frac });
@@ -419,14 +434,30 @@ impl Revolutions {
     }
 
     /// The revolution at position `i` (panics past the end, like indexing).
+    #[inline]
     pub fn get(&self, i: usize) -> Revolution {
         assert!(
             i < self.len(),
             "revolution {i} of a plan with {} revolutions",
             self.len()
         );
-        self.geometry
-            .revolution(i as i64 - i64::from(self.leading))
+        self.geometry.revolution(i as i64 - i64::from(self.leading))
+    }
+
+    /// One past the last window start of the revolution at position `i`
+    /// (`get(i).end`, without the picks and footprint).
+    #[inline]
+    pub fn end_of(&self, i: usize) -> usize {
+        assert!(i < self.len());
+        let g = &self.geometry;
+        let last = g.last.unwrap_or(0);
+        let k = i as i64 - i64::from(self.leading);
+        let end = if k < 0 {
+            Geometry::ceil(g.p0)
+        } else {
+            Geometry::ceil(g.phase_zero(k) + g.n)
+        };
+        end.min(last + 1)
     }
 
     /// The revolutions at positions `range`, in order.

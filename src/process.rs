@@ -1,8 +1,10 @@
 //! The pipeline: recording → plans → backend statistics → solve → [`Results`].
 
+use std::mem::MaybeUninit;
 use std::path::PathBuf;
 use std::time::Instant;
 
+use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::backend::Engine;
@@ -12,6 +14,7 @@ use crate::plan::Plan;
 use crate::progress::Progress;
 use crate::recording::Recording;
 use crate::solve::{self, PairRow, RevolutionRow, Stat};
+use crate::stats::RevStats;
 use crate::timestamps::{self, TimingReport};
 
 /// Everything a run produces, ready to be written.
@@ -183,20 +186,17 @@ pub fn process(
         }
         None => None,
     };
-    let mut rows = Vec::new();
-    let mut per_gyro: Vec<std::ops::Range<usize>> = Vec::new();
-    for (g, (plan, st)) in plans.iter().zip(&stats).enumerate() {
-        let start = rows.len();
-        rows.extend(solve::gyro_rows(g as u32, plan, st, site));
-        if let Some(t) = timing.as_mut() {
-            for (row, rev) in rows[start..].iter_mut().zip(&plan.revolutions) {
+    let (mut rows, per_gyro) = solve_rows(&plans, &stats, site);
+    drop(stats);
+    if let Some(t) = timing.as_mut() {
+        for (plan, range) in plans.iter().zip(&per_gyro) {
+            for (row, rev) in rows[range.clone()].iter_mut().zip(&plan.revolutions) {
                 if t.spans_bad_interval(rev.footprint.0, rev.footprint.1) {
                     row.flag_timing();
                     t.revolutions_flagged += 1;
                 }
             }
         }
-        per_gyro.push(start..rows.len());
     }
     let index_of = |name: &str| m.gyro.iter().position(|g| g.name == name);
     let mut pairs = Vec::new();
@@ -236,29 +236,10 @@ pub fn process(
 
     let gyros = m
         .gyro
-        .iter()
+        .par_iter()
         .zip(&plans)
         .zip(&per_gyro)
-        .map(|((g, plan), range)| {
-            let rs = &rows[range.clone()];
-            let good = || rs.iter().filter(|r| r.complete && r.valid);
-            GyroSummary {
-                name: g.name.clone(),
-                rotation_hz: g.rotation_hz,
-                samples_per_revolution: plan.samples_per_revolution,
-                fractional_lag: plan.half.is_fractional() || plan.full.is_fractional(),
-                revolutions_complete: rs.iter().filter(|r| r.complete).count(),
-                revolutions_partial: rs.iter().filter(|r| !r.complete).count(),
-                revolutions_invalid: rs.iter().filter(|r| !r.valid).count(),
-                revolutions_timing_flagged: rs.iter().filter(|r| !r.timing_ok).count(),
-                tilt_z_urad: Stat::of(good().map(|r| r.tilt_z_urad)),
-                tilt_x_urad: Stat::of(good().map(|r| r.tilt_x_urad)),
-                tilt_z_uncorrected_urad: Stat::of(good().map(|r| r.tilt_z_uncorrected_urad)),
-                tilt_x_uncorrected_urad: Stat::of(good().map(|r| r.tilt_x_uncorrected_urad)),
-                rate_offset_deg_h: Stat::of(good().map(|r| r.rate_offset_deg_h)),
-                residual_urad: Stat::of(good().map(|r| r.residual_urad)),
-            }
-        })
+        .map(|((g, plan), range)| gyro_summary(g, plan, &rows[range.clone()]))
         .collect();
 
     let bytes_processed: u64 = channels.iter().map(|c| c.bytes()).sum();
@@ -288,6 +269,62 @@ pub fn process(
         pairs,
         summary,
     })
+}
+
+/// Every gyro's rows, solved one gyro per rayon task straight into its
+/// place in the gyro-major table, and each gyro's range of rows.
+fn solve_rows(
+    plans: &[Plan],
+    stats: &[Vec<RevStats>],
+    site: Option<&crate::manifest::Site>,
+) -> (Vec<RevolutionRow>, Vec<std::ops::Range<usize>>) {
+    let mut ranges = Vec::with_capacity(stats.len());
+    let mut total = 0;
+    for st in stats {
+        ranges.push(total..total + st.len());
+        total += st.len();
+    }
+    let mut rows: Vec<RevolutionRow> = crate::memory::large_vec(total);
+    let mut rest = &mut rows.spare_capacity_mut()[..total];
+    let mut slots: Vec<&mut [MaybeUninit<RevolutionRow>]> = Vec::with_capacity(stats.len());
+    for st in stats {
+        let (head, tail) = std::mem::take(&mut rest).split_at_mut(st.len());
+        slots.push(head);
+        rest = tail;
+    }
+    slots
+        .into_par_iter()
+        .zip(plans)
+        .zip(stats)
+        .enumerate()
+        .for_each(|(g, ((out, plan), st))| solve::gyro_rows_into(g as u32, plan, st, site, out));
+    // SAFETY: the slots partition the first `total` spare elements, and
+    // `gyro_rows_into` wrote every slot of each (it panics otherwise, and a
+    // panic propagates out of `for_each` before this line). `RevolutionRow`
+    // is `Copy` with no invariants.
+    unsafe { rows.set_len(total) };
+    (rows, ranges)
+}
+
+/// One gyro's summary over its rows.
+fn gyro_summary(g: &crate::manifest::GyroEntry, plan: &Plan, rs: &[RevolutionRow]) -> GyroSummary {
+    let good = || rs.iter().filter(|r| r.complete && r.valid);
+    GyroSummary {
+        name: g.name.clone(),
+        rotation_hz: g.rotation_hz,
+        samples_per_revolution: plan.samples_per_revolution,
+        fractional_lag: plan.half.is_fractional() || plan.full.is_fractional(),
+        revolutions_complete: rs.iter().filter(|r| r.complete).count(),
+        revolutions_partial: rs.iter().filter(|r| !r.complete).count(),
+        revolutions_invalid: rs.iter().filter(|r| !r.valid).count(),
+        revolutions_timing_flagged: rs.iter().filter(|r| !r.timing_ok).count(),
+        tilt_z_urad: Stat::of(good().map(|r| r.tilt_z_urad)),
+        tilt_x_urad: Stat::of(good().map(|r| r.tilt_x_urad)),
+        tilt_z_uncorrected_urad: Stat::of(good().map(|r| r.tilt_z_uncorrected_urad)),
+        tilt_x_uncorrected_urad: Stat::of(good().map(|r| r.tilt_x_uncorrected_urad)),
+        rate_offset_deg_h: Stat::of(good().map(|r| r.rate_offset_deg_h)),
+        residual_urad: Stat::of(good().map(|r| r.residual_urad)),
+    }
 }
 
 /// FNV-1a 64 over the manifest text and the data file's size and mtime.

@@ -2,11 +2,13 @@
 //! the least-squares sums and the quarter-phase picks, the Earth correction,
 //! the rate offset, and the counter-rotating pairs (METHOD §4, §5).
 
+use std::mem::MaybeUninit;
+
 use serde::Serialize;
 
 use crate::earth::{self, RAD_S_TO_DEG_H};
 use crate::manifest::Site;
-use crate::plan::{Plan, Revolution};
+use crate::plan::Plan;
 use crate::stats::RevStats;
 
 /// Radians to microradians.
@@ -126,6 +128,31 @@ pub fn gyro_rows(
     stats: &[RevStats],
     site: Option<&Site>,
 ) -> Vec<RevolutionRow> {
+    let mut rows = Vec::with_capacity(stats.len());
+    gyro_rows_into(gyro, plan, stats, site, rows.spare_capacity_mut());
+    // SAFETY: `gyro_rows_into` initialised all `stats.len()` slots (it
+    // writes exactly one row per slot or panics), and `RevolutionRow` is
+    // `Copy` with no invariants.
+    unsafe { rows.set_len(stats.len()) };
+    rows
+}
+
+/// [`gyro_rows`] into `out`, one row per slot (`out`, `stats` and the
+/// plan's revolutions must have the same length; panics otherwise).
+pub fn gyro_rows_into(
+    gyro: u32,
+    plan: &Plan,
+    stats: &[RevStats],
+    site: Option<&Site>,
+    out: &mut [MaybeUninit<RevolutionRow>],
+) {
+    assert!(
+        stats.len() == plan.revolutions.len() && out.len() == stats.len(),
+        "gyro {gyro}: {} statistics and {} slots for {} revolutions",
+        stats.len(),
+        out.len(),
+        plan.revolutions.len()
+    );
     let gain = plan.fundamental_gain();
     let omega_r = plan.omega_r();
     let (wx, wz) = site.map(earth::earth_rate_xz).unwrap_or((0.0, 0.0));
@@ -134,43 +161,38 @@ pub fn gyro_rows(
     let fs = plan.sample_rate_hz;
     let n = plan.samples_per_revolution;
     let period = plan.period_s();
-    plan.revolutions
-        .iter()
-        .zip(stats)
-        .map(|(rev, st): (Revolution, &RevStats)| {
-            let f = fit(st, gain);
-            let valid = st.is_valid() && f.conditioned;
-            let nan_unless = |x: f64| if valid { x } else { f64::NAN };
-            let pick = |q: usize, sign: f64, corr: f64| {
-                nan_unless((sign * st.picks[q] / gain + corr) * URAD)
-            };
-            RevolutionRow {
-                gyro,
-                revolution: rev.index,
-                start_s: rev.phase_zero / fs,
-                mid_s: (rev.phase_zero + n) / fs,
-                tilt_z_urad: nan_unless((f.c + dz) * URAD),
-                tilt_x_urad: nan_unless((f.s + dx) * URAD),
-                tilt_z_uncorrected_urad: nan_unless(f.c * URAD),
-                tilt_x_uncorrected_urad: nan_unless(f.s * URAD),
-                tilt_z_q0_urad: pick(0, 1.0, dz),
-                tilt_x_q1_urad: pick(1, 1.0, dx),
-                tilt_z_q2_urad: pick(2, -1.0, dz),
-                tilt_x_q3_urad: pick(3, -1.0, dx),
-                rate_offset_deg_h: if st.is_valid() && st.rate_count > 0 {
-                    st.rate_sum / (st.rate_count as f64 * period) * RAD_S_TO_DEG_H
-                } else {
-                    f64::NAN
-                },
-                residual_urad: nan_unless(f.residual * URAD),
-                samples: st.count as u32,
-                complete: rev.complete,
-                valid,
-                timing_ok: true,
-                earth_corrected: site.is_some(),
-            }
-        })
-        .collect()
+    for ((rev, st), slot) in plan.revolutions.iter().zip(stats).zip(out) {
+        let f = fit(st, gain);
+        let valid = st.is_valid() && f.conditioned;
+        let nan_unless = |x: f64| if valid { x } else { f64::NAN };
+        let pick =
+            |q: usize, sign: f64, corr: f64| nan_unless((sign * st.picks[q] / gain + corr) * URAD);
+        slot.write(RevolutionRow {
+            gyro,
+            revolution: rev.index,
+            start_s: rev.phase_zero / fs,
+            mid_s: (rev.phase_zero + n) / fs,
+            tilt_z_urad: nan_unless((f.c + dz) * URAD),
+            tilt_x_urad: nan_unless((f.s + dx) * URAD),
+            tilt_z_uncorrected_urad: nan_unless(f.c * URAD),
+            tilt_x_uncorrected_urad: nan_unless(f.s * URAD),
+            tilt_z_q0_urad: pick(0, 1.0, dz),
+            tilt_x_q1_urad: pick(1, 1.0, dx),
+            tilt_z_q2_urad: pick(2, -1.0, dz),
+            tilt_x_q3_urad: pick(3, -1.0, dx),
+            rate_offset_deg_h: if st.is_valid() && st.rate_count > 0 {
+                st.rate_sum / (st.rate_count as f64 * period) * RAD_S_TO_DEG_H
+            } else {
+                f64::NAN
+            },
+            residual_urad: nan_unless(f.residual * URAD),
+            samples: st.count as u32,
+            complete: rev.complete,
+            valid,
+            timing_ok: true,
+            earth_corrected: site.is_some(),
+        });
+    }
 }
 
 impl RevolutionRow {
@@ -210,12 +232,16 @@ pub fn pair_rows(
     let n = fplan.samples_per_revolution;
     let shift = ((fplan.first_phase_zero - rplan.first_phase_zero) / n).round() as i64;
     let w = fplan.omega_r().abs();
+    let first_reverse = rrows.first().map_or(0, |r| r.revolution);
     frows
         .iter()
         .filter(|f| f.revolution >= 0 && f.complete)
         .filter_map(|f| {
             let k = f.revolution + shift;
-            let b = rrows.iter().find(|r| r.revolution == k && r.complete)?;
+            // Rows are in revolution order, one per revolution from the
+            // first one's number on: the match is found by position.
+            let at = usize::try_from(k - first_reverse).ok()?;
+            let b = rrows.get(at).filter(|r| r.revolution == k && r.complete)?;
             let valid = f.valid && b.valid;
             let (cf, sf) = (
                 f.tilt_z_uncorrected_urad / URAD,
@@ -258,23 +284,25 @@ pub struct Stat {
 }
 
 impl Stat {
-    /// The statistics of the finite values of `values`.
+    /// The statistics of the finite values of `values`, in one pass with no
+    /// allocation (Welford's update: the mean and the sum of squared
+    /// deviations are carried together, as accurate as the two-pass form).
     pub fn of(values: impl Iterator<Item = f64>) -> Stat {
-        let v: Vec<f64> = values.filter(|x| x.is_finite()).collect();
-        let count = v.len();
-        if count == 0 {
-            return Stat {
-                mean: f64::NAN,
-                std: f64::NAN,
-                count,
-            };
+        let (mut count, mut mean, mut m2) = (0usize, 0.0f64, 0.0f64);
+        for x in values.filter(|x| x.is_finite()) {
+            count += 1;
+            let d = x - mean;
+            mean += d / count as f64;
+            m2 += d * (x - mean);
         }
-        let mean = v.iter().sum::<f64>() / count as f64;
-        let std = if count > 1 {
-            (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (count - 1) as f64).sqrt()
-        } else {
-            f64::NAN
-        };
-        Stat { mean, std, count }
+        Stat {
+            mean: if count == 0 { f64::NAN } else { mean },
+            std: if count > 1 {
+                (m2 / (count - 1) as f64).sqrt()
+            } else {
+                f64::NAN
+            },
+            count,
+        }
     }
 }

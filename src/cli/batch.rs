@@ -57,6 +57,8 @@ pub fn run(args: BatchArgs, quiet: bool) -> Result<()> {
         output: OutputOptions {
             revolutions_csv: !args.no_csv,
             plot: !args.no_plot,
+            // Resume trusts the results it finds: they must survive a crash.
+            durable: true,
         },
         rehash: args.rehash,
         quiet,

@@ -21,7 +21,8 @@ pub fn run(out: &Path, backend: BackendKind, quiet: bool) -> Result<()> {
     let sim = simulate(&cfg)?;
     let manifest = sim.write(&out.join("recording"))?;
     let results_dir = out.join("results");
-    let results = super::process::run(&manifest, &results_dir, backend, true, true, true)?;
+    let opts = spinoff::output::OutputOptions::default();
+    let results = super::process::run(&manifest, &results_dir, backend, &opts, true)?;
     print_comparison(&results, &sim.truth);
     if !quiet {
         let s = &results.summary;

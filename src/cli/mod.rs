@@ -12,6 +12,7 @@ use std::path::PathBuf;
 use clap::{Parser, Subcommand};
 use spinoff::Result;
 use spinoff::backend::BackendKind;
+use spinoff::output::OutputOptions;
 
 /// Rate-offset-free tilt from rotating gyros (JP2016-161361A).
 #[derive(Debug, Parser)]
@@ -59,6 +60,10 @@ enum Command {
         /// Skip tilt.svg.
         #[arg(long)]
         no_plot: bool,
+        /// Sync the results to disk before they appear (durable across a
+        /// power cut; they are atomic either way).
+        #[arg(long)]
+        fsync: bool,
     },
     /// Process every recording under an archive folder: atomic, resumable, shardable.
     Batch(batch::BatchArgs),
@@ -144,7 +149,15 @@ pub fn run(args: Args) -> Result<()> {
             backend,
             no_csv,
             no_plot,
-        } => process::run(&manifest, &out, backend, !no_csv, !no_plot, quiet).map(|_| ()),
+            fsync,
+        } => {
+            let opts = OutputOptions {
+                revolutions_csv: !no_csv,
+                plot: !no_plot,
+                durable: fsync,
+            };
+            process::run(&manifest, &out, backend, &opts, quiet).map(|_| ())
+        }
         Command::Batch(b) => batch::run(b, quiet),
         Command::Merge { out } => batch::merge(&out, quiet),
         Command::Info { manifest } => info::run(&manifest),

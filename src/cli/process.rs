@@ -14,8 +14,7 @@ pub fn run(
     manifest: &Path,
     out: &Path,
     backend: BackendKind,
-    csv: bool,
-    plot: bool,
+    opts: &OutputOptions,
     quiet: bool,
 ) -> Result<Results> {
     let rec = Recording::open(manifest)?;
@@ -26,11 +25,7 @@ pub fn run(
     let total: u64 = rec.npy.data_bytes().len() as u64;
     let progress = Progress::bytes(total, "processing", quiet);
     let results = process(&rec, &engine, &why, &progress)?;
-    let opts = OutputOptions {
-        revolutions_csv: csv,
-        plot,
-    };
-    let written = write_results(&results, out, &opts)?;
+    let written = write_results(&results, out, opts)?;
     if !quiet {
         print_table(&results);
         let s = &results.summary;

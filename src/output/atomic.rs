@@ -81,10 +81,22 @@ impl AtomicDir {
     /// `.<name>.old-<pid>-<nanos>`, then the new one is renamed into place,
     /// then the old one is removed; if the second rename fails the old one is
     /// put back. At no instant does the target hold a partial directory.
-    pub fn commit(mut self) -> Result<PathBuf> {
+    pub fn commit(self) -> Result<PathBuf> {
+        self.commit_with(true)
+    }
+
+    /// [`AtomicDir::commit`] without syncing the folders: atomic, not durable
+    /// (see [`crate::output::OutputOptions::durable`]).
+    pub fn commit_atomic(self) -> Result<PathBuf> {
+        self.commit_with(false)
+    }
+
+    fn commit_with(mut self, durable: bool) -> Result<PathBuf> {
         // Durability of the entries inside the directory (best effort: not
         // every platform can open a directory for syncing).
-        sync_dir(&self.temp);
+        if durable {
+            sync_dir(&self.temp);
+        }
         match fs::symlink_metadata(&self.target) {
             Err(e) if e.kind() == ErrorKind::NotFound => {
                 fs::rename(&self.temp, &self.target).map_err(|e| Error::io(&self.target, e))?;
@@ -106,7 +118,9 @@ impl AtomicDir {
                 let _ = fs::remove_dir_all(&old);
             }
         }
-        sync_dir(&self.parent);
+        if durable {
+            sync_dir(&self.parent);
+        }
         Ok(self.target.clone())
     }
 

@@ -41,6 +41,14 @@ pub struct OutputOptions {
     pub revolutions_csv: bool,
     /// Write `tilt.svg`.
     pub plot: bool,
+    /// Make the results durable before they appear: every file and the
+    /// folder are synced to disk (`fsync`) before the rename. Without it the
+    /// results are still atomic (a reader sees the old folder or the whole
+    /// new one, never a part), as with `np.save`; with it they also survive
+    /// a power cut once `write_results` returns. `batch` always syncs, since
+    /// its resume trusts the results it finds; `process` on request
+    /// (`--fsync`): at 5 M revolutions the sync is most of the run.
+    pub durable: bool,
 }
 
 impl Default for OutputOptions {
@@ -48,6 +56,7 @@ impl Default for OutputOptions {
         OutputOptions {
             revolutions_csv: true,
             plot: true,
+            durable: false,
         }
     }
 }
@@ -96,7 +105,7 @@ pub fn write_results(results: &Results, out_dir: &Path, opts: &OutputOptions) ->
     let mut names: Vec<&str> = Vec::new();
     let mut file =
         |name: &'static str, body: &mut dyn FnMut(&mut BufWriter<File>) -> io::Result<()>| {
-            write_file(&dir, name, body)?;
+            write_file(&dir, name, body, opts.durable)?;
             names.push(name);
             Ok::<(), Error>(())
         };
@@ -118,7 +127,11 @@ pub fn write_results(results: &Results, out_dir: &Path, opts: &OutputOptions) ->
         let svg = tilt_svg(results);
         file("tilt.svg", &mut |w| w.write_all(svg.as_bytes()))?;
     }
-    let dir = dir.commit()?;
+    let dir = if opts.durable {
+        dir.commit()?
+    } else {
+        dir.commit_atomic()?
+    };
     let files = names.iter().map(|n| dir.join(n)).collect();
     Ok(Written { dir, files })
 }
@@ -190,6 +203,7 @@ fn write_file(
     dir: &AtomicDir,
     name: &str,
     body: &mut dyn FnMut(&mut BufWriter<File>) -> io::Result<()>,
+    durable: bool,
 ) -> Result<()> {
     let shown = dir.target().join(name);
     let err = |e: io::Error| Error::io(&shown, e);
@@ -197,7 +211,10 @@ fn write_file(
     let mut w = BufWriter::with_capacity(1 << 20, file);
     body(&mut w).map_err(err)?;
     let file = w.into_inner().map_err(|e| err(e.into_error()))?;
-    file.sync_all().map_err(err)
+    if durable {
+        file.sync_all().map_err(err)?;
+    }
+    Ok(())
 }
 
 #[cfg(test)]
@@ -588,14 +605,21 @@ reverse = "rev<&>"
     #[test]
     fn options_skip_csv_and_plot() {
         let root = tempfile::tempdir().unwrap();
-        let opts = OutputOptions {
-            revolutions_csv: false,
-            plot: false,
-        };
-        let w = write_results(&results(5), &root.path().join("o"), &opts).unwrap();
-        assert!(!w.dir.join("revolutions.csv").exists() && !w.dir.join("tilt.svg").exists());
-        assert!(w.dir.join("revolutions.npy").exists() && w.dir.join("pairs.csv").exists());
-        assert_eq!(w.files.len(), 4);
+        // Durable or not, the same files with the same bytes.
+        let mut contents = Vec::new();
+        for durable in [false, true] {
+            let opts = OutputOptions {
+                revolutions_csv: false,
+                plot: false,
+                durable,
+            };
+            let w = write_results(&results(5), &root.path().join("o"), &opts).unwrap();
+            assert!(!w.dir.join("revolutions.csv").exists() && !w.dir.join("tilt.svg").exists());
+            assert!(w.dir.join("revolutions.npy").exists() && w.dir.join("pairs.csv").exists());
+            assert_eq!(w.files.len(), 4);
+            contents.push(fs::read(w.dir.join("revolutions.npy")).unwrap());
+        }
+        assert_eq!(contents[0], contents[1]);
     }
 
     #[test]

@@ -167,7 +167,7 @@ impl Outputs {
         Outputs {
             vecs: jobs
                 .iter()
-                .map(|j| Vec::with_capacity(j.plan.revolutions.len()))
+                .map(|j| crate::memory::large_vec(j.plan.revolutions.len()))
                 .collect(),
         }
     }
@@ -355,7 +355,8 @@ fn tasks(jobs: &[Job<'_>]) -> Vec<Task> {
                 // Revolutions are in order: binary search, so that cutting
                 // the tasks does not read the whole plan.
                 let first = revs.get(r).start;
-                let e = (r + 1).max(revs.partition_point(|v| v.start < first || v.end - first <= TASK_STARTS));
+                let e = (r + 1)
+                    .max(revs.partition_point(|v| v.start < first || v.end - first <= TASK_STARTS));
                 out.push(Task::Single {
                     gyro: g,
                     revs: r..e,
@@ -387,7 +388,7 @@ fn spans(
         let first = all.get(r).start;
         // A linear scan: these revolutions are read next anyway.
         let mut e = r + 1;
-        while e < revs.end && all.get(e).end - first <= target {
+        while e < revs.end && all.end_of(e) - first <= target {
             e += 1;
         }
         // Footprints grow with the revolution index (each starts at most one
@@ -499,16 +500,7 @@ fn run_task<S: Simd>(
                     let x = &t[k * n + lo - rows_lo..=k * n + hi - rows_lo];
                     sc.revs.clear();
                     sc.revs.extend(job.plan.revolutions.range(rr));
-                    angle32::span(
-                        s,
-                        kernel,
-                        &job.table,
-                        x,
-                        lo,
-                        &sc.revs,
-                        &mut sc.narrow,
-                        out,
-                    );
+                    angle32::span(s, kernel, &job.table, x, lo, &sc.revs, &mut sc.narrow, out);
                 }
             }
         }
