@@ -38,6 +38,16 @@
 //!   half period, `(a − k·H_hi) − (b + k·H_hi) − k·2H_lo`, exact by Sterbenz
 //!   because a small D across ±π puts both samples near ±π. The bound is
 //!   checked on the computed D; a span that exceeds it is redone exactly.
+//! - The offset compact form: a gyro with a large rate offset has a large
+//!   but nearly constant D (at 0.05 rotations/s a bias of 400°/h is 0.02 rad
+//!   per half period). The span then stores `e = D − R` for one f32
+//!   reference `R` (a D of the span): the exact pair of D less R, rounded
+//!   once. `hi − R` is exact by Sterbenz (every `hi` lies within
+//!   `R ± COMPACT_LIMIT`, and `|R| > 2·COMPACT_LIMIT` puts it in `[R/2, 2R]`),
+//!   so `e` carries one rounding, `≤ 2⁻²⁴·|e|`, and the compact bound
+//!   applies to `|e|` instead of `|D|`. R cancels exactly from
+//!   `y₄ = e(i+h) − e(i)`, and the rate sum gets `2R` per window start back
+//!   in f64. One array and one rounding instead of two, as for a small D.
 //!
 //! Condition (as in METHOD §7): `|θ(t+h) − θ(t)| < π` (half the wrap period),
 //! so that `wrap(θ(t+h) − θ(t))` equals the reference's per-sample unwrap.
@@ -184,6 +194,8 @@ pub struct Buffers {
     d2h: Vec<f32>,
     d2l: Vec<f32>,
     steps: Vec<f32>,
+    /// The reference R of the last span's compact form (0 for the plain one).
+    offset: f32,
 }
 
 impl Buffers {
@@ -345,17 +357,22 @@ unsafe fn even_body<S: Simd, const WRAP: bool>(s: S, p: Ptrs, w1: usize, w: Wrap
 /// # Safety
 /// As [`even_body`], for `d1h` only.
 #[inline(always)]
-unsafe fn compact_body<S: Simd, const WRAP: bool>(
+unsafe fn compact_body<S: Simd, const WRAP: bool, const OFFSET: bool>(
     s: S,
     p: Ptrs,
     w1: usize,
     w: Wrap32,
+    reference: f32,
     i: usize,
 ) -> S::V {
     // SAFETY: forwarded from the caller's contract.
     unsafe {
         let (a, b) = (s.load_ptr(p.x.add(i + w1)), s.load_ptr(p.x.add(i)));
-        let d = if WRAP {
+        let d = if OFFSET {
+            // The exact pair less R, rounded once (module docs).
+            let (hi, lo) = two_diff::<S, WRAP>(s, a, b, w);
+            s.add(s.sub(hi, s.splat(reference)), lo)
+        } else if WRAP {
             let magic = s.splat(ROUND_MAGIC);
             let k = s.sub(s.mul_add(s.sub(a, b), s.splat(w.inv), magic), magic);
             let half_hi = s.splat(0.5 * w.neg_hi);
@@ -370,19 +387,70 @@ unsafe fn compact_body<S: Simd, const WRAP: bool>(
     }
 }
 
-/// A quick estimate of max |D| (stored unit) from every 257th window start,
-/// to skip the compact pass where it would fail anyway.
-fn sampled_bound(x: &[f32], w1: usize, n: usize, wrap: Option<Wrap32>) -> f32 {
-    let mut m = 0.0f32;
-    for i in (0..n).step_by(257) {
-        let d = x[i + w1] - x[i];
-        let d = match wrap {
-            Some(w) => d + w.neg_hi * (d * w.inv).round(),
-            None => d,
-        };
-        m = m.max(d.abs());
+/// `wrap(x[i + w1] − x[i])` in f32 (for the sampled estimates only).
+fn sampled_d(x: &[f32], w1: usize, i: usize, wrap: Option<Wrap32>) -> f32 {
+    let d = x[i + w1] - x[i];
+    match wrap {
+        Some(w) => d + w.neg_hi * (d * w.inv).round(),
+        None => d,
     }
-    m
+}
+
+/// A quick estimate of max |D| (stored unit) from every 257th window start,
+/// to skip the compact pass where it would fail anyway; and D at window
+/// start 0 (the offset form's reference candidate).
+fn sampled_bound(x: &[f32], w1: usize, n: usize, wrap: Option<Wrap32>) -> (f32, f32) {
+    let m = (0..n)
+        .step_by(257)
+        .map(|i| sampled_d(x, w1, i, wrap).abs())
+        .fold(0.0f32, f32::max);
+    (m, sampled_d(x, w1, 0, wrap))
+}
+
+/// The same estimate of max |D − reference|.
+fn sampled_spread(x: &[f32], w1: usize, n: usize, wrap: Option<Wrap32>, reference: f32) -> f32 {
+    (0..n)
+        .step_by(257)
+        .map(|i| (sampled_d(x, w1, i, wrap) - reference).abs())
+        .fold(0.0f32, f32::max)
+}
+
+/// The compact pass over `n` window starts: stores `D − reference` (rounded
+/// once) in `p.d1h[..n]`, returns max |D − reference| (stored unit; NaN
+/// is caught by the caller's finiteness check, not here).
+#[inline(always)]
+fn compact_pass<S: Simd, const WRAP: bool, const OFFSET: bool>(
+    s: S,
+    p: Ptrs,
+    w1: usize,
+    w: Wrap32,
+    reference: f32,
+    n: usize,
+) -> f64 {
+    if n < lanes(s) {
+        let mut m = 0.0f32;
+        for i in 0..n {
+            // SAFETY: i + 1 ≤ n: the loads end at n − 1 + h < x.len()
+            // (asserted by the caller), the store inside d1h[..n] (sized).
+            m = m.max(unsafe { compact_body::<_, WRAP, OFFSET>(Scalar, p, w1, w, reference, i) });
+        }
+        return f64::from(m);
+    }
+    let mut m = s.splat(0.0);
+    let last = n - lanes(s);
+    let mut i = 0;
+    while i <= last {
+        // SAFETY: i + LANES ≤ n: the loads end at n − 1 + h < x.len()
+        // (asserted by the caller), the stores inside d1h[..n] (sized,
+        // borrowed by nothing else).
+        m = s.max(unsafe { compact_body::<_, WRAP, OFFSET>(s, p, w1, w, reference, i) }, m);
+        i += lanes(s);
+    }
+    if i < n {
+        // SAFETY: as above for the (overlapping) last vector at n − LANES.
+        m = s.max(unsafe { compact_body::<_, WRAP, OFFSET>(s, p, w1, w, reference, last) }, m);
+    }
+    f64::from(s.hmax(m))
 }
 
 /// One vector of per-sample steps at `i`.
@@ -472,36 +540,27 @@ fn differences_for<S: Simd, const WRAP: bool>(
             // The loads reach x[n − 1 + h] = x[count − 1 + 2h]: inside x.
             assert!(n + w1 <= x.len());
             p.d1h = sized(&mut b.d1h, n + TAIL_PAD).as_mut_ptr();
-            // First the compact form, bounding |D| on the way (unless a
-            // sample already shows it will not do).
-            let likely = f64::from(sampled_bound(x, w1, n, k.wrap)) * k.scale <= COMPACT_LIMIT_RAD;
-            let bound = if !likely {
-                f64::INFINITY
-            } else if n < lanes(s) {
-                let mut m = 0.0f32;
-                for i in 0..n {
-                    // SAFETY: i + 1 ≤ n: the loads end at n − 1 + h < x.len()
-                    // (asserted), the store inside d1h[..n] (sized above).
-                    m = m.max(unsafe { compact_body::<_, WRAP>(Scalar, p, w1, w, i) });
-                }
-                f64::from(m) * k.scale
+            // First a compact form, bounding |D − R| on the way (unless a
+            // sample already shows it will not do): R = 0 for a small D,
+            // else R = a sampled D when that is far enough from 0 for
+            // Sterbenz (module docs).
+            let limit = COMPACT_LIMIT_RAD / k.scale;
+            let (max_abs, first) = sampled_bound(x, w1, n, k.wrap);
+            let reference = if f64::from(max_abs) <= limit {
+                Some(0.0)
+            } else if f64::from(first.abs()) > 2.0 * limit
+                && f64::from(sampled_spread(x, w1, n, k.wrap, first)) <= limit
+            {
+                Some(first)
             } else {
-                let mut m = s.splat(0.0);
-                let last = n - lanes(s);
-                let mut i = 0;
-                while i <= last {
-                    // SAFETY: i + LANES ≤ n: the loads end at n − 1 + h <
-                    // x.len() (asserted), the stores inside d1h[..n] (sized
-                    // above, borrowed by nothing else).
-                    m = s.max(unsafe { compact_body::<_, WRAP>(s, p, w1, w, i) }, m);
-                    i += lanes(s);
-                }
-                if i < n {
-                    // SAFETY: as above for the (overlapping) last vector at n − LANES.
-                    m = s.max(unsafe { compact_body::<_, WRAP>(s, p, w1, w, last) }, m);
-                }
-                f64::from(s.hmax(m)) * k.scale
+                None
             };
+            let bound = match reference {
+                None => f64::INFINITY,
+                Some(r) if r == 0.0 => compact_pass::<S, WRAP, false>(s, p, w1, w, 0.0, n),
+                Some(r) => compact_pass::<S, WRAP, true>(s, p, w1, w, r, n),
+            } * k.scale;
+            b.offset = reference.unwrap_or(0.0);
             if bound <= COMPACT_LIMIT_RAD {
                 return true;
             }
@@ -742,18 +801,21 @@ pub fn span<S: Simd>(
 ) {
     let count = x.len() - k.reach;
     let compact = differences(s, k, x, count, b);
+    // The compact form's reference R, returned to the rate sum: 2R per start.
+    let twice_offset = if compact { 2.0 * f64::from(b.offset) } else { 0.0 };
     let finite = all_finite(s, x);
     let view = View::new(k, b, compact);
     let mut rotation = Rotation::default();
     for rev in revs {
         let o = rev.start - base;
-        let sums = revolution_sums(
+        let mut sums = revolution_sums(
             s,
             &view.at(o),
             &table.cos32,
             &table.sin32,
             rev.end - rev.start,
         );
+        sums[3] += twice_offset * (rev.end - rev.start) as f64;
         let mut st = table.finish(rev, sums, k.scale, &mut rotation);
         let q = 0.25 * k.scale;
         for (pick, p) in st.picks.iter_mut().zip(&rev.picks) {
