@@ -444,6 +444,22 @@ impl Revolutions {
         self.geometry.revolution(i as i64 - i64::from(self.leading))
     }
 
+    /// The number, phase-0 instant and completeness of the revolution at
+    /// position `i`: `get(i)`'s `index`, `phase_zero` and `complete`, without
+    /// the picks and footprint (what the solve needs per row).
+    #[inline]
+    pub fn label(&self, i: usize) -> (i64, f64, bool) {
+        assert!(i < self.len());
+        let g = &self.geometry;
+        let k = i as i64 - i64::from(self.leading);
+        if k < 0 {
+            (k, g.p0 - g.n, false)
+        } else {
+            // The revolutions before the last are complete (`Revolutions::new`).
+            (k, g.phase_zero(k), (k as usize) < self.complete)
+        }
+    }
+
     /// One past the last window start of the revolution at position `i`
     /// (`get(i).end`, without the picks and footprint).
     #[inline]

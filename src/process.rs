@@ -308,22 +308,41 @@ fn solve_rows(
 
 /// One gyro's summary over its rows.
 fn gyro_summary(g: &crate::manifest::GyroEntry, plan: &Plan, rs: &[RevolutionRow]) -> GyroSummary {
-    let good = || rs.iter().filter(|r| r.complete && r.valid);
+    let [tz, tx, tzu, txu, rate, residual] = solve::column_stats(
+        rs,
+        |r| r.complete && r.valid,
+        |r| {
+            [
+                r.tilt_z_urad,
+                r.tilt_x_urad,
+                r.tilt_z_uncorrected_urad,
+                r.tilt_x_uncorrected_urad,
+                r.rate_offset_deg_h,
+                r.residual_urad,
+            ]
+        },
+    );
+    let (mut complete, mut invalid, mut timing_flagged) = (0, 0, 0);
+    for r in rs {
+        complete += usize::from(r.complete);
+        invalid += usize::from(!r.valid);
+        timing_flagged += usize::from(!r.timing_ok);
+    }
     GyroSummary {
         name: g.name.clone(),
         rotation_hz: g.rotation_hz,
         samples_per_revolution: plan.samples_per_revolution,
         fractional_lag: plan.half.is_fractional() || plan.full.is_fractional(),
-        revolutions_complete: rs.iter().filter(|r| r.complete).count(),
-        revolutions_partial: rs.iter().filter(|r| !r.complete).count(),
-        revolutions_invalid: rs.iter().filter(|r| !r.valid).count(),
-        revolutions_timing_flagged: rs.iter().filter(|r| !r.timing_ok).count(),
-        tilt_z_urad: Stat::of(good().map(|r| r.tilt_z_urad)),
-        tilt_x_urad: Stat::of(good().map(|r| r.tilt_x_urad)),
-        tilt_z_uncorrected_urad: Stat::of(good().map(|r| r.tilt_z_uncorrected_urad)),
-        tilt_x_uncorrected_urad: Stat::of(good().map(|r| r.tilt_x_uncorrected_urad)),
-        rate_offset_deg_h: Stat::of(good().map(|r| r.rate_offset_deg_h)),
-        residual_urad: Stat::of(good().map(|r| r.residual_urad)),
+        revolutions_complete: complete,
+        revolutions_partial: rs.len() - complete,
+        revolutions_invalid: invalid,
+        revolutions_timing_flagged: timing_flagged,
+        tilt_z_urad: tz,
+        tilt_x_urad: tx,
+        tilt_z_uncorrected_urad: tzu,
+        tilt_x_uncorrected_urad: txu,
+        rate_offset_deg_h: rate,
+        residual_urad: residual,
     }
 }
 

@@ -161,7 +161,8 @@ pub fn gyro_rows_into(
     let fs = plan.sample_rate_hz;
     let n = plan.samples_per_revolution;
     let period = plan.period_s();
-    for ((rev, st), slot) in plan.revolutions.iter().zip(stats).zip(out) {
+    for (i, (st, slot)) in stats.iter().zip(out).enumerate() {
+        let (index, phase_zero, complete) = plan.revolutions.label(i);
         let f = fit(st, gain);
         let valid = st.is_valid() && f.conditioned;
         let nan_unless = |x: f64| if valid { x } else { f64::NAN };
@@ -169,9 +170,9 @@ pub fn gyro_rows_into(
             |q: usize, sign: f64, corr: f64| nan_unless((sign * st.picks[q] / gain + corr) * URAD);
         slot.write(RevolutionRow {
             gyro,
-            revolution: rev.index,
-            start_s: rev.phase_zero / fs,
-            mid_s: (rev.phase_zero + n) / fs,
+            revolution: index,
+            start_s: phase_zero / fs,
+            mid_s: (phase_zero + n) / fs,
             tilt_z_urad: nan_unless((f.c + dz) * URAD),
             tilt_x_urad: nan_unless((f.s + dx) * URAD),
             tilt_z_uncorrected_urad: nan_unless(f.c * URAD),
@@ -187,7 +188,7 @@ pub fn gyro_rows_into(
             },
             residual_urad: nan_unless(f.residual * URAD),
             samples: st.count as u32,
-            complete: rev.complete,
+            complete,
             valid,
             timing_ok: true,
             earth_corrected: site.is_some(),
@@ -284,25 +285,77 @@ pub struct Stat {
 }
 
 impl Stat {
-    /// The statistics of the finite values of `values`, in one pass with no
-    /// allocation (Welford's update: the mean and the sum of squared
-    /// deviations are carried together, as accurate as the two-pass form).
-    pub fn of(values: impl Iterator<Item = f64>) -> Stat {
-        let (mut count, mut mean, mut m2) = (0usize, 0.0f64, 0.0f64);
-        for x in values.filter(|x| x.is_finite()) {
-            count += 1;
-            let d = x - mean;
-            mean += d / count as f64;
-            m2 += d * (x - mean);
+    /// The statistics of the finite values of `values`: two passes (the
+    /// mean, then the squared deviations from it) with no allocation, each
+    /// summed in four interleaved partial sums so that the additions do not
+    /// wait on one another (5 M rows per run at 2 rotations/s).
+    pub fn of(values: impl Iterator<Item = f64> + Clone) -> Stat {
+        let finite = values.filter(|x| x.is_finite());
+        let (sum, count) = sum4(finite.clone());
+        if count == 0 {
+            return Stat {
+                mean: f64::NAN,
+                std: f64::NAN,
+                count,
+            };
         }
-        Stat {
-            mean: if count == 0 { f64::NAN } else { mean },
-            std: if count > 1 {
-                (m2 / (count - 1) as f64).sqrt()
-            } else {
-                f64::NAN
-            },
-            count,
+        let mean = sum / count as f64;
+        let std = if count > 1 {
+            let (ss, _) = sum4(finite.map(|x| (x - mean) * (x - mean)));
+            (ss / (count - 1) as f64).sqrt()
+        } else {
+            f64::NAN
+        };
+        Stat { mean, std, count }
+    }
+}
+
+/// The [`Stat`] of each of `N` columns of the `rows` that `keep` accepts
+/// (each column's non-finite values skipped): two passes over the rows for
+/// all columns together, since at 5 M rows one pass per column costs more
+/// than computing the rows.
+pub fn column_stats<R, const N: usize>(
+    rows: &[R],
+    keep: impl Fn(&R) -> bool,
+    columns: impl Fn(&R) -> [f64; N],
+) -> [Stat; N] {
+    let mut sum = [0.0f64; N];
+    let mut count = [0usize; N];
+    for r in rows.iter().filter(|r| keep(r)) {
+        for ((s, c), x) in sum.iter_mut().zip(&mut count).zip(columns(r)) {
+            if x.is_finite() {
+                *s += x;
+                *c += 1;
+            }
         }
     }
+    let mean: [f64; N] = std::array::from_fn(|i| sum[i] / count[i] as f64);
+    let mut dev = [0.0f64; N];
+    for r in rows.iter().filter(|r| keep(r)) {
+        for ((d, m), x) in dev.iter_mut().zip(&mean).zip(columns(r)) {
+            if x.is_finite() {
+                *d += (x - m) * (x - m);
+            }
+        }
+    }
+    std::array::from_fn(|i| Stat {
+        mean: if count[i] == 0 { f64::NAN } else { mean[i] },
+        std: if count[i] > 1 {
+            (dev[i] / (count[i] - 1) as f64).sqrt()
+        } else {
+            f64::NAN
+        },
+        count: count[i],
+    })
+}
+
+/// The sum and count of `values`, in four partial sums.
+fn sum4(values: impl Iterator<Item = f64>) -> (f64, usize) {
+    let mut acc = [0.0f64; 4];
+    let mut count = 0usize;
+    for x in values {
+        acc[count % 4] += x;
+        count += 1;
+    }
+    ((acc[0] + acc[1]) + (acc[2] + acc[3]), count)
 }

@@ -210,8 +210,12 @@ fn on_demand_revolutions_equal_the_sequential_walk() {
                 // Reverse iteration and positions agree too.
                 let back: Vec<Revolution> = p.revolutions.iter().rev().collect();
                 assert!(back.iter().rev().eq(want.iter()));
-                for (i, r) in want.iter().enumerate().step_by(7) {
-                    assert_eq!(&p.revolutions.get(i), r);
+                for (i, r) in want.iter().enumerate() {
+                    assert_eq!(p.revolutions.label(i), (r.index, r.phase_zero, r.complete));
+                    assert_eq!(p.revolutions.end_of(i), r.end);
+                    if i % 7 == 0 {
+                        assert_eq!(&p.revolutions.get(i), r);
+                    }
                 }
                 cases += 1;
             }

@@ -312,9 +312,16 @@ pub fn all_finite<S: Simd>(s: S, x: &[f32]) -> bool {
 /// Stage 1: the exact differences for the `count` window starts `0..count`
 /// of `x` (x[0] is the first sample of the span's footprint).
 ///
-/// Returns whether the compact form was used (see [`COMPACT_LIMIT_RAD`]).
+/// Returns whether the compact form was used (see [`COMPACT_LIMIT_RAD`]),
+/// and `true` if the pass proved every sample finite (see [`compact_pass`]).
 #[inline(always)]
-fn differences<S: Simd>(s: S, k: &Angle32, x: &[f32], count: usize, b: &mut Buffers) -> bool {
+fn differences<S: Simd>(
+    s: S,
+    k: &Angle32,
+    x: &[f32],
+    count: usize,
+    b: &mut Buffers,
+) -> (bool, bool) {
     match k.wrap {
         Some(_) => differences_for::<S, true>(s, k, x, count, b),
         None => differences_for::<S, false>(s, k, x, count, b),
@@ -416,8 +423,12 @@ fn sampled_spread(x: &[f32], w1: usize, n: usize, wrap: Option<Wrap32>, referenc
 }
 
 /// The compact pass over `n` window starts: stores `D − reference` (rounded
-/// once) in `p.d1h[..n]`, returns max |D − reference| (stored unit; NaN
-/// is caught by the caller's finiteness check, not here).
+/// once) in `p.d1h[..n]`, returns max |D − reference| (stored unit) and
+/// whether every value stored is finite. The pass reads every sample of the
+/// span (`x[i]` and `x[i + h]` for `i < count + h` cover `x[..count + 2h]`),
+/// and a non-finite sample makes its differences non-finite, so `true`
+/// proves the span clean; `false` may also come from an f32 overflow of
+/// finite samples, so the caller then checks the samples themselves.
 #[inline(always)]
 fn compact_pass<S: Simd, const WRAP: bool, const OFFSET: bool>(
     s: S,
@@ -426,31 +437,40 @@ fn compact_pass<S: Simd, const WRAP: bool, const OFFSET: bool>(
     w: Wrap32,
     reference: f32,
     n: usize,
-) -> f64 {
+) -> (f64, bool) {
     if n < lanes(s) {
-        let mut m = 0.0f32;
+        let (mut m, mut fin) = (0.0f32, true);
         for i in 0..n {
             // SAFETY: i + 1 ≤ n: the loads end at n − 1 + h < x.len()
             // (asserted by the caller), the store inside d1h[..n] (sized).
-            m = m.max(unsafe { compact_body::<_, WRAP, OFFSET>(Scalar, p, w1, w, reference, i) });
+            let e = unsafe { compact_body::<_, WRAP, OFFSET>(Scalar, p, w1, w, reference, i) };
+            m = m.max(e);
+            fin &= e.is_finite();
         }
-        return f64::from(m);
+        return (f64::from(m), fin);
     }
-    let mut m = s.splat(0.0);
+    // v − v is +0 for every finite v and NaN otherwise.
+    let (mut m, mut fin) = (s.splat(0.0), s.splat(0.0));
     let last = n - lanes(s);
     let mut i = 0;
     while i <= last {
         // SAFETY: i + LANES ≤ n: the loads end at n − 1 + h < x.len()
         // (asserted by the caller), the stores inside d1h[..n] (sized,
         // borrowed by nothing else).
-        m = s.max(unsafe { compact_body::<_, WRAP, OFFSET>(s, p, w1, w, reference, i) }, m);
+        let e = unsafe { compact_body::<_, WRAP, OFFSET>(s, p, w1, w, reference, i) };
+        m = s.max(e, m);
+        fin = s.add(fin, s.sub(e, e));
         i += lanes(s);
     }
     if i < n {
         // SAFETY: as above for the (overlapping) last vector at n − LANES.
-        m = s.max(unsafe { compact_body::<_, WRAP, OFFSET>(s, p, w1, w, reference, last) }, m);
+        let e = unsafe { compact_body::<_, WRAP, OFFSET>(s, p, w1, w, reference, last) };
+        m = s.max(e, m);
+        fin = s.add(fin, s.sub(e, e));
     }
-    f64::from(s.hmax(m))
+    let zero = s.splat(0.0);
+    let fin = s.reduce4([fin, zero, zero, zero])[0].is_finite();
+    (f64::from(s.hmax(m)), fin)
 }
 
 /// One vector of per-sample steps at `i`.
@@ -518,7 +538,7 @@ fn differences_for<S: Simd, const WRAP: bool>(
     x: &[f32],
     count: usize,
     b: &mut Buffers,
-) -> bool {
+) -> (bool, bool) {
     let (w1, w2) = (k.w1, k.w2);
     let w = k.wrap.unwrap_or(Wrap32 {
         inv: 0.0,
@@ -555,14 +575,14 @@ fn differences_for<S: Simd, const WRAP: bool>(
             } else {
                 None
             };
-            let bound = match reference {
-                None => f64::INFINITY,
+            let (bound, finite) = match reference {
+                None => (f64::INFINITY, false),
                 Some(r) if r == 0.0 => compact_pass::<S, WRAP, false>(s, p, w1, w, 0.0, n),
                 Some(r) => compact_pass::<S, WRAP, true>(s, p, w1, w, r, n),
-            } * k.scale;
+            };
             b.offset = reference.unwrap_or(0.0);
-            if bound <= COMPACT_LIMIT_RAD {
-                return true;
+            if bound * k.scale <= COMPACT_LIMIT_RAD {
+                return (true, finite);
             }
             p.d1l = sized(&mut b.d1l, n + TAIL_PAD).as_mut_ptr();
             // SAFETY: as above, and the stores inside d1l[..n] too.
@@ -602,7 +622,7 @@ fn differences_for<S: Simd, const WRAP: bool>(
             }
         }
     }
-    false
+    (false, false)
 }
 
 /// The four difference arrays of a span, viewed from one revolution's first window start.
@@ -800,10 +820,14 @@ pub fn span<S: Simd>(
     out: &mut Sink<'_>,
 ) {
     let count = x.len() - k.reach;
-    let compact = differences(s, k, x, count, b);
+    let (compact, proved_finite) = differences(s, k, x, count, b);
     // The compact form's reference R, returned to the rate sum: 2R per start.
-    let twice_offset = if compact { 2.0 * f64::from(b.offset) } else { 0.0 };
-    let finite = all_finite(s, x);
+    let twice_offset = if compact {
+        2.0 * f64::from(b.offset)
+    } else {
+        0.0
+    };
+    let finite = proved_finite || all_finite(s, x);
     let view = View::new(k, b, compact);
     let mut rotation = Rotation::default();
     for rev in revs {

@@ -378,8 +378,10 @@ fn spans(
 ) -> impl Iterator<Item = (Range<usize>, (usize, usize))> + '_ {
     let all = &plan.revolutions;
     // At least four revolutions per span for long ones, so the h halo of
-    // the difference arrays costs ≤ 1/8 of the work.
-    let target = SPAN_STARTS.max(8 * plan.half.whole);
+    // the difference arrays costs ≤ 1/8 of the work; sixteen while the span
+    // stays within L2 (2·64 Ki f32 of samples and differences), ≤ 1/32.
+    let h = plan.half.whole;
+    let target = SPAN_STARTS.max(8 * h).max((32 * h).min(1 << 16));
     let mut r = revs.start;
     std::iter::from_fn(move || {
         if r >= revs.end {
