@@ -566,6 +566,8 @@ fn differences_for<S: Simd, const WRAP: bool>(
             // Sterbenz (module docs).
             let limit = COMPACT_LIMIT_RAD / k.scale;
             let (max_abs, first) = sampled_bound(x, w1, n, k.wrap);
+            // None: the exact pairs; Some(0): the plain compact form;
+            // Some(R): the offset one.
             let reference = if f64::from(max_abs) <= limit {
                 Some(0.0)
             } else if f64::from(first.abs()) > 2.0 * limit
@@ -577,7 +579,7 @@ fn differences_for<S: Simd, const WRAP: bool>(
             };
             let (bound, finite) = match reference {
                 None => (f64::INFINITY, false),
-                Some(r) if r == 0.0 => compact_pass::<S, WRAP, false>(s, p, w1, w, 0.0, n),
+                Some(0.0) => compact_pass::<S, WRAP, false>(s, p, w1, w, 0.0, n),
                 Some(r) => compact_pass::<S, WRAP, true>(s, p, w1, w, r, n),
             };
             b.offset = reference.unwrap_or(0.0);
