@@ -64,3 +64,24 @@ fn wrap_heavy_in_every_dtype() {
         }
     }
 }
+
+/// The f32 kernel picks, span by span, the plain compact form (|D| ≤ L),
+/// the offset compact form (|D| > 2L and D within L of a reference) or the
+/// exact pairs (anything else), `L` = `COMPACT_LIMIT_RAD`. Drifts that put D
+/// below L (plain), between L and 2L (exact) and far above (offset) all
+/// agree with the reference at the usual tolerance.
+#[test]
+fn every_compact_form_and_the_exact_fallback_agree() {
+    use spinoff::backend::cpu::angle32::COMPACT_LIMIT_RAD as L;
+    for n in [50.0, 2000.0] {
+        let half_period_s = n / 200.0;
+        for d_over_l in [0.5, 1.5, 2.5, 10.0, 100.0] {
+            let revs = if n > 1000.0 { 6 } else { 40 };
+            let mut case = Case::new(100.0 / n, (n * revs as f64) as usize + 17);
+            case.drift = d_over_l * L / half_period_s;
+            case.amplitude = 300e-6;
+            case.gyros = vec![(100.0 / n, 77.0), (-100.0 / n, 5.0)];
+            check(&case);
+        }
+    }
+}
