@@ -110,7 +110,7 @@ pub fn write_results(results: &Results, out_dir: &Path, opts: &OutputOptions) ->
             Ok::<(), Error>(())
         };
     file("revolutions.npy", &mut |w| {
-        table::write_npy(w, &results.rows)
+        table::write_npy_file(w, &results.rows)
     })?;
     if opts.revolutions_csv {
         file("revolutions.csv", &mut |w| {

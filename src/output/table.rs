@@ -209,6 +209,35 @@ pub(super) fn write_npy<R: Record, W: Write + Send>(w: &mut W, rows: &[R]) -> io
     write_chunked(w, rows, npy_records)
 }
 
+/// Writes `rows` as [`write_npy`] does into `w`, a newly created file
+/// holding nothing yet, and leaves nothing to write after it. The records
+/// are formatted and written (`pwrite`) chunk by chunk on every core: at
+/// 5 M rows a single writer spends longer copying into the page cache than
+/// the kernel took to compute them.
+pub(super) fn write_npy_file<R: Record + Sync>(
+    w: &mut io::BufWriter<std::fs::File>,
+    rows: &[R],
+) -> io::Result<()> {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileExt;
+        let header = crate::npy::header_bytes(&npy_descr::<R>(), &[rows.len()]);
+        w.write_all(&header)?;
+        w.flush()?;
+        let file = w.get_ref();
+        let (base, record) = (header.len() as u64, record_size::<R>() as u64);
+        rows.par_chunks(CHUNK_ROWS)
+            .enumerate()
+            .try_for_each_init(Vec::new, |buf, (i, chunk)| {
+                buf.clear();
+                npy_records(chunk, buf);
+                file.write_all_at(buf, base + (i * CHUNK_ROWS) as u64 * record)
+            })
+    }
+    #[cfg(not(unix))]
+    write_npy(w, rows)
+}
+
 /// Appends the packed records of `rows` to `out`.
 fn npy_records<R: Record>(rows: &[R], out: &mut Vec<u8>) {
     out.reserve(rows.len() * record_size::<R>());
@@ -448,6 +477,23 @@ mod tests {
             serial == parallel,
             "parallel npy records differ from serial"
         );
+
+        // The positioned parallel writes into a file: the same bytes as the
+        // serial stream, header included, for a partial last chunk and none.
+        for rows in [&rows[..], &rows[..CHUNK_ROWS * 2], &[]] {
+            let dir = tempfile::tempdir().unwrap();
+            let path = dir.path().join("r.npy");
+            let mut w = io::BufWriter::new(std::fs::File::create(&path).unwrap());
+            write_npy_file(&mut w, rows).unwrap();
+            drop(w.into_inner().unwrap());
+            let mut serial = Vec::new();
+            write_npy(&mut serial, rows).unwrap();
+            assert!(
+                std::fs::read(&path).unwrap() == serial,
+                "{} rows",
+                rows.len()
+            );
+        }
 
         let mut empty = Vec::new();
         write_csv::<RevolutionRow, _>(&mut empty, &[], &labels).unwrap();
