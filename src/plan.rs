@@ -201,13 +201,7 @@ impl Plan {
         let t0_fraction = (-phase0_rad * f.signum()).rem_euclid(TAU) / TAU;
         let p0 = t0_fraction * n;
         let p0 = if p0 >= n { 0.0 } else { p0 };
-        let revolutions = Revolutions::new(Geometry {
-            n,
-            p0,
-            forward: f > 0.0,
-            last: last_window_start,
-            reach,
-        });
+        let revolutions = Revolutions::new(Geometry::new(n, p0, f > 0.0, last_window_start, reach));
         Ok(Plan {
             sample_rate_hz,
             rotation_hz: f,
@@ -267,15 +261,30 @@ struct Geometry {
     n: f64,
     /// First phase-0 instant `p_0` (samples).
     p0: f64,
-    /// Forward rotation (ωr > 0).
-    forward: bool,
     /// The last window start with its whole stencil in the data.
     last: Option<usize>,
     /// The stencil's reach past a window start.
     reach: usize,
+    /// Samples from phase 0 to the instant of phase q·π/2: q/4 of a period
+    /// forward, (4 − q)/4 backward (METHOD §4).
+    quarter: [f64; 4],
 }
 
 impl Geometry {
+    fn new(n: f64, p0: f64, forward: bool, last: Option<usize>, reach: usize) -> Geometry {
+        let quarter = std::array::from_fn(|q| {
+            let quarters = if forward { q } else { (4 - q) % 4 };
+            quarters as i64 as f64 * n / 4.0
+        });
+        Geometry {
+            n,
+            p0,
+            last,
+            reach,
+            quarter,
+        }
+    }
+
     /// `ceil(x)` as an index (negative positions count as 0). Written with
     /// an integer conversion, exact for positions below 2⁵³: `f64::ceil`
     /// is a libm call on the x86-64 baseline (no SSE4.1 `roundsd`), and
@@ -324,26 +333,22 @@ impl Geometry {
             )
         };
         let mut picks = [None; 4];
-        for (q, pick) in picks.iter_mut().enumerate() {
-            // Phase q·π/2 is reached q/4 of a period after phase 0 going
-            // forward, (4 − q)/4 going backward.
-            let quarters = if self.forward { q } else { (4 - q) % 4 };
-            let x = phase_zero + quarters as i64 as f64 * n / 4.0;
+        let mut lo = start;
+        let mut hi = end.saturating_sub(1) + self.reach;
+        for (pick, &offset) in picks.iter_mut().zip(&self.quarter) {
+            let x = phase_zero + offset;
             if x < 0.0 {
-                continue;
+                continue; // before the data (the leading partial revolution)
             }
             let sample = Geometry::floor(x);
             let frac = x - sample as i64 as f64;
-            let needed = if frac == 0.0 { sample } else { sample + 1 };
-            if needed <= last {
+            // The bracketing window starts must both exist.
+            let next = usize::from(frac != 0.0);
+            if sample + next <= last {
                 *pick = Some(Pick { sample, frac });
+                lo = lo.min(sample);
+                hi = hi.max(sample + next + self.reach);
             }
-        }
-        let mut lo = start;
-        let mut hi = end.saturating_sub(1) + self.reach;
-        for p in picks.iter().flatten() {
-            lo = lo.min(p.sample);
-            hi = hi.max(p.sample + usize::from(p.frac != 0.0) + self.reach);
         }
         Revolution {
             index: k,

@@ -1,6 +1,5 @@
 //! The pipeline: recording → plans → backend statistics → solve → [`Results`].
 
-use std::mem::MaybeUninit;
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -14,7 +13,6 @@ use crate::plan::Plan;
 use crate::progress::Progress;
 use crate::recording::Recording;
 use crate::solve::{self, PairRow, RevolutionRow, Stat};
-use crate::stats::RevStats;
 use crate::timestamps::{self, TimingReport};
 
 /// Everything a run produces, ready to be written.
@@ -165,11 +163,11 @@ pub fn process(
         .collect::<Result<Vec<_>>>()?;
     let backend = engine.backend();
     let kernel = Instant::now();
-    let stats = backend.all_revolution_stats(&channels, &plans, progress)?;
+    let site = m.site.as_ref();
+    let (mut rows, per_gyro) = backend.all_revolution_rows(&channels, &plans, site, progress)?;
     let kernel_s = kernel.elapsed().as_secs_f64();
     progress.finish();
 
-    let site = m.site.as_ref();
     let mut timing = match &m.timestamps {
         Some(t) => {
             let path = recording
@@ -186,8 +184,6 @@ pub fn process(
         }
         None => None,
     };
-    let (mut rows, per_gyro) = solve_rows(&plans, &stats, site);
-    drop(stats);
     if let Some(t) = timing.as_mut() {
         for (plan, range) in plans.iter().zip(&per_gyro) {
             for (row, rev) in rows[range.clone()].iter_mut().zip(&plan.revolutions) {
@@ -269,41 +265,6 @@ pub fn process(
         pairs,
         summary,
     })
-}
-
-/// Every gyro's rows, solved one gyro per rayon task straight into its
-/// place in the gyro-major table, and each gyro's range of rows.
-fn solve_rows(
-    plans: &[Plan],
-    stats: &[Vec<RevStats>],
-    site: Option<&crate::manifest::Site>,
-) -> (Vec<RevolutionRow>, Vec<std::ops::Range<usize>>) {
-    let mut ranges = Vec::with_capacity(stats.len());
-    let mut total = 0;
-    for st in stats {
-        ranges.push(total..total + st.len());
-        total += st.len();
-    }
-    let mut rows: Vec<RevolutionRow> = crate::memory::large_vec(total);
-    let mut rest = &mut rows.spare_capacity_mut()[..total];
-    let mut slots: Vec<&mut [MaybeUninit<RevolutionRow>]> = Vec::with_capacity(stats.len());
-    for st in stats {
-        let (head, tail) = std::mem::take(&mut rest).split_at_mut(st.len());
-        slots.push(head);
-        rest = tail;
-    }
-    slots
-        .into_par_iter()
-        .zip(plans)
-        .zip(stats)
-        .enumerate()
-        .for_each(|(g, ((out, plan), st))| solve::gyro_rows_into(g as u32, plan, st, site, out));
-    // SAFETY: the slots partition the first `total` spare elements, and
-    // `gyro_rows_into` wrote every slot of each (it panics otherwise, and a
-    // panic propagates out of `for_each` before this line). `RevolutionRow`
-    // is `Copy` with no invariants.
-    unsafe { rows.set_len(total) };
-    (rows, ranges)
 }
 
 /// One gyro's summary over its rows.

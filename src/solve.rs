@@ -4,6 +4,7 @@
 
 use std::mem::MaybeUninit;
 
+use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::earth::{self, RAD_S_TO_DEG_H};
@@ -153,26 +154,62 @@ pub fn gyro_rows_into(
         out.len(),
         plan.revolutions.len()
     );
-    let gain = plan.fundamental_gain();
-    let omega_r = plan.omega_r();
-    let (wx, wz) = site.map(earth::earth_rate_xz).unwrap_or((0.0, 0.0));
-    // Corrections to add: θz = C + ωx/ωr, θx = S − ωz/ωr.
-    let (dz, dx) = (wx / omega_r, -wz / omega_r);
-    let fs = plan.sample_rate_hz;
-    let n = plan.samples_per_revolution;
-    let period = plan.period_s();
+    let maker = RowMaker::new(gyro, plan, site);
     for (i, (st, slot)) in stats.iter().zip(out).enumerate() {
         let (index, phase_zero, complete) = plan.revolutions.label(i);
+        slot.write(maker.row(index, phase_zero, complete, st));
+    }
+}
+
+/// Everything the solve of one gyro's revolutions needs, computed once per
+/// gyro: [`RowMaker::row`] turns one revolution's [`RevStats`] into its row
+/// (the one solve of every backend, whether it runs after the kernel or, in
+/// the cpu backend, as each revolution's statistics are made).
+#[derive(Clone, Copy, Debug)]
+pub struct RowMaker {
+    gyro: u32,
+    gain: f64,
+    /// Earth corrections to add, rad: θz = C + ωx/ωr, θx = S − ωz/ωr.
+    dz: f64,
+    dx: f64,
+    fs: f64,
+    n: f64,
+    period: f64,
+    earth_corrected: bool,
+}
+
+impl RowMaker {
+    /// The solve of gyro `gyro` with `plan`; `site` enables the Earth correction.
+    pub fn new(gyro: u32, plan: &Plan, site: Option<&Site>) -> RowMaker {
+        let omega_r = plan.omega_r();
+        let (wx, wz) = site.map(earth::earth_rate_xz).unwrap_or((0.0, 0.0));
+        RowMaker {
+            gyro,
+            gain: plan.fundamental_gain(),
+            dz: wx / omega_r,
+            dx: -wz / omega_r,
+            fs: plan.sample_rate_hz,
+            n: plan.samples_per_revolution,
+            period: plan.period_s(),
+            earth_corrected: site.is_some(),
+        }
+    }
+
+    /// The row of revolution `index` (phase-0 instant `phase_zero`, complete
+    /// or not) with statistics `st`.
+    #[inline]
+    pub fn row(&self, index: i64, phase_zero: f64, complete: bool, st: &RevStats) -> RevolutionRow {
+        let (gain, dz, dx) = (self.gain, self.dz, self.dx);
         let f = fit(st, gain);
         let valid = st.is_valid() && f.conditioned;
         let nan_unless = |x: f64| if valid { x } else { f64::NAN };
         let pick =
             |q: usize, sign: f64, corr: f64| nan_unless((sign * st.picks[q] / gain + corr) * URAD);
-        slot.write(RevolutionRow {
-            gyro,
+        RevolutionRow {
+            gyro: self.gyro,
             revolution: index,
-            start_s: phase_zero / fs,
-            mid_s: (phase_zero + n) / fs,
+            start_s: phase_zero / self.fs,
+            mid_s: (phase_zero + self.n) / self.fs,
             tilt_z_urad: nan_unless((f.c + dz) * URAD),
             tilt_x_urad: nan_unless((f.s + dx) * URAD),
             tilt_z_uncorrected_urad: nan_unless(f.c * URAD),
@@ -182,7 +219,7 @@ pub fn gyro_rows_into(
             tilt_z_q2_urad: pick(2, -1.0, dz),
             tilt_x_q3_urad: pick(3, -1.0, dx),
             rate_offset_deg_h: if st.is_valid() && st.rate_count > 0 {
-                st.rate_sum / (st.rate_count as f64 * period) * RAD_S_TO_DEG_H
+                st.rate_sum / (st.rate_count as f64 * self.period) * RAD_S_TO_DEG_H
             } else {
                 f64::NAN
             },
@@ -191,9 +228,44 @@ pub fn gyro_rows_into(
             complete,
             valid,
             timing_ok: true,
-            earth_corrected: site.is_some(),
-        });
+            earth_corrected: self.earth_corrected,
+        }
     }
+}
+
+/// Every gyro's rows, solved one gyro per rayon task straight into its
+/// place in the gyro-major table, and each gyro's range of rows.
+pub fn solve_rows(
+    plans: &[Plan],
+    stats: &[Vec<RevStats>],
+    site: Option<&Site>,
+) -> (Vec<RevolutionRow>, Vec<std::ops::Range<usize>>) {
+    let mut ranges = Vec::with_capacity(stats.len());
+    let mut total = 0;
+    for st in stats {
+        ranges.push(total..total + st.len());
+        total += st.len();
+    }
+    let mut rows: Vec<RevolutionRow> = crate::memory::large_vec(total);
+    let mut rest = &mut rows.spare_capacity_mut()[..total];
+    let mut slots: Vec<&mut [MaybeUninit<RevolutionRow>]> = Vec::with_capacity(stats.len());
+    for st in stats {
+        let (head, tail) = std::mem::take(&mut rest).split_at_mut(st.len());
+        slots.push(head);
+        rest = tail;
+    }
+    slots
+        .into_par_iter()
+        .zip(plans)
+        .zip(stats)
+        .enumerate()
+        .for_each(|(g, ((out, plan), st))| gyro_rows_into(g as u32, plan, st, site, out));
+    // SAFETY: the slots partition the first `total` spare elements, and
+    // `gyro_rows_into` wrote every slot of each (it panics otherwise, and a
+    // panic propagates out of `for_each` before this line). `RevolutionRow`
+    // is `Copy` with no invariants.
+    unsafe { rows.set_len(total) };
+    (rows, ranges)
 }
 
 impl RevolutionRow {

@@ -7,10 +7,14 @@
 pub mod cpu;
 pub mod reference;
 
+use std::ops::Range;
+
 use crate::error::{Error, Result};
+use crate::manifest::Site;
 use crate::plan::Plan;
 use crate::progress::Progress;
 use crate::recording::Channel;
+use crate::solve::RevolutionRow;
 use crate::stats::RevStats;
 
 pub use cpu::CpuBackend;
@@ -50,6 +54,22 @@ pub trait Backend: Send + Sync {
                 stats
             })
             .collect()
+    }
+
+    /// Every gyro's solved rows, gyro-major, and each gyro's range of them:
+    /// [`Backend::all_revolution_stats`] through the shared solve
+    /// ([`crate::solve::solve_rows`]). The cpu backend overrides it to solve
+    /// each revolution as its statistics are made, with the same
+    /// [`crate::solve::RowMaker`], so the rows are the same bits.
+    fn all_revolution_rows(
+        &self,
+        channels: &[Channel<'_>],
+        plans: &[Plan],
+        site: Option<&Site>,
+        progress: &Progress,
+    ) -> Result<(Vec<RevolutionRow>, Vec<Range<usize>>)> {
+        let stats = self.all_revolution_stats(channels, plans, progress)?;
+        Ok(crate::solve::solve_rows(plans, &stats, site))
     }
 }
 

@@ -861,6 +861,6 @@ pub fn span<S: Simd>(
                 .filter(|v| !v.is_finite())
                 .count() as u64;
         }
-        out.push(st);
+        out.push(rev, st);
     }
 }

@@ -39,11 +39,12 @@ use rayon::prelude::*;
 
 use super::Backend;
 use crate::error::{Error, Result};
-use crate::manifest::Quantity;
+use crate::manifest::{Quantity, Site};
 use crate::npy::Samples;
 use crate::plan::{Plan, Revolution};
 use crate::progress::Progress;
 use crate::recording::Channel;
+use crate::solve::{RevolutionRow, RowMaker};
 use crate::stats::RevStats;
 
 pub use dispatch::SimdPath;
@@ -123,7 +124,7 @@ impl CpuBackend {
         let tasks = tasks(&jobs);
         let mut outputs = Outputs::new(&jobs);
         let mut full = true;
-        for (task, mut sinks) in tasks.iter().zip(outputs.sinks(&tasks)) {
+        for (task, mut sinks) in tasks.iter().zip(outputs.sinks(&jobs, &tasks)) {
             dispatch::run(self.path, &jobs, task, scratch, &mut sinks);
             full &= sinks.iter().all(Sink::is_full);
         }
@@ -131,33 +132,72 @@ impl CpuBackend {
     }
 }
 
-/// Where a task writes its statistics: its part of the final per-gyro
-/// vectors, filled in order (no intermediate vectors, no copies).
+/// Where a task writes its results: its part of the final per-gyro
+/// vectors, filled in order (no intermediate vectors, no copies) — either
+/// the statistics themselves or, for [`Backend::all_revolution_rows`], the
+/// solved rows, made as each revolution's statistics are.
 pub struct Sink<'a> {
-    slots: &'a mut [MaybeUninit<RevStats>],
+    slots: Slots<'a>,
     filled: usize,
 }
 
-impl<'a> Sink<'a> {
-    fn new(slots: &'a mut [MaybeUninit<RevStats>]) -> Sink<'a> {
-        Sink { slots, filled: 0 }
-    }
+enum Slots<'a> {
+    Stats(&'a mut [MaybeUninit<RevStats>]),
+    Rows(&'a mut [MaybeUninit<RevolutionRow>], &'a RowMaker),
+}
 
-    /// Writes the next revolution's statistics (panics past the end).
+impl<'a> Sink<'a> {
+    /// Writes the next revolution's statistics (panics past the end); `rev`
+    /// is that revolution.
     #[inline]
-    pub fn push(&mut self, st: RevStats) {
-        self.slots[self.filled].write(st);
+    pub fn push(&mut self, rev: &Revolution, st: RevStats) {
+        match &mut self.slots {
+            Slots::Stats(s) => {
+                s[self.filled].write(st);
+            }
+            Slots::Rows(s, maker) => {
+                s[self.filled].write(maker.row(rev.index, rev.phase_zero, rev.complete, &st));
+            }
+        }
         self.filled += 1;
     }
 
     /// Whether every slot was written.
     fn is_full(&self) -> bool {
-        self.filled == self.slots.len()
+        self.filled
+            == match &self.slots {
+                Slots::Stats(s) => s.len(),
+                Slots::Rows(s, _) => s.len(),
+            }
     }
 }
 
-/// Per gyro, vectors with room for every revolution, and a way to hand out
-/// disjoint runs of their slots.
+/// Cuts each gyro's slots (`per_gyro[g]`, one per revolution) into the
+/// slots of every task, in task order (tasks cover each gyro's revolutions
+/// in order, each exactly once).
+fn task_slots<'a, T>(
+    mut per_gyro: Vec<&'a mut [MaybeUninit<T>]>,
+    tasks: &[Task],
+) -> Vec<Vec<&'a mut [MaybeUninit<T>]>> {
+    let mut take = |g: usize, n: usize| {
+        let (head, tail) = std::mem::take(&mut per_gyro[g]).split_at_mut(n);
+        per_gyro[g] = tail;
+        head
+    };
+    tasks
+        .iter()
+        .map(|t| match t {
+            Task::Single { gyro, revs } => vec![take(*gyro, revs.len())],
+            Task::Group { gyros, revs } => gyros
+                .clone()
+                .zip(revs)
+                .map(|(g, r)| take(g, r.len()))
+                .collect(),
+        })
+        .collect()
+}
+
+/// Per gyro, vectors with room for every revolution's statistics.
 struct Outputs {
     vecs: Vec<Vec<RevStats>>,
 }
@@ -172,28 +212,23 @@ impl Outputs {
         }
     }
 
-    /// The slots of every task, in task order (tasks cover each gyro's
-    /// revolutions in order, each exactly once).
-    fn sinks<'a>(&'a mut self, tasks: &[Task]) -> Vec<Vec<Sink<'a>>> {
-        let mut rest: Vec<&'a mut [MaybeUninit<RevStats>]> = self
+    /// The sinks of every task, in task order.
+    fn sinks<'a>(&'a mut self, jobs: &[Job<'_>], tasks: &[Task]) -> Vec<Vec<Sink<'a>>> {
+        let per_gyro = self
             .vecs
             .iter_mut()
-            .map(|v| v.spare_capacity_mut())
+            .zip(jobs)
+            .map(|(v, j)| &mut v.spare_capacity_mut()[..j.plan.revolutions.len()])
             .collect();
-        let mut take = |g: usize, n: usize| {
-            let (head, tail) = std::mem::take(&mut rest[g]).split_at_mut(n);
-            rest[g] = tail;
-            Sink::new(head)
-        };
-        tasks
-            .iter()
-            .map(|t| match t {
-                Task::Single { gyro, revs } => vec![take(*gyro, revs.len())],
-                Task::Group { gyros, revs } => gyros
-                    .clone()
-                    .zip(revs)
-                    .map(|(g, r)| take(g, r.len()))
-                    .collect(),
+        task_slots(per_gyro, tasks)
+            .into_iter()
+            .map(|t| {
+                t.into_iter()
+                    .map(|s| Sink {
+                        slots: Slots::Stats(s),
+                        filled: 0,
+                    })
+                    .collect()
             })
             .collect()
     }
@@ -209,6 +244,71 @@ impl Outputs {
             unsafe { v.set_len(j.plan.revolutions.len()) };
         }
         self.vecs
+    }
+}
+
+/// One gyro-major vector with room for every gyro's rows.
+struct RowOutputs {
+    rows: Vec<RevolutionRow>,
+    ranges: Vec<Range<usize>>,
+}
+
+impl RowOutputs {
+    fn new(jobs: &[Job<'_>]) -> RowOutputs {
+        let mut ranges = Vec::with_capacity(jobs.len());
+        let mut total = 0;
+        for j in jobs {
+            ranges.push(total..total + j.plan.revolutions.len());
+            total += j.plan.revolutions.len();
+        }
+        RowOutputs {
+            rows: crate::memory::large_vec(total),
+            ranges,
+        }
+    }
+
+    /// The sinks of every task, in task order, solving with `makers[g]`.
+    fn sinks<'a>(&'a mut self, makers: &'a [RowMaker], tasks: &[Task]) -> Vec<Vec<Sink<'a>>> {
+        let total = self.ranges.last().map_or(0, |r| r.end);
+        let mut rest = &mut self.rows.spare_capacity_mut()[..total];
+        let mut per_gyro = Vec::with_capacity(self.ranges.len());
+        for r in &self.ranges {
+            let (head, tail) = std::mem::take(&mut rest).split_at_mut(r.len());
+            per_gyro.push(head);
+            rest = tail;
+        }
+        let mut gyro_of = Vec::new();
+        for t in tasks {
+            match t {
+                Task::Single { gyro, .. } => gyro_of.push(vec![*gyro]),
+                Task::Group { gyros, .. } => gyro_of.push(gyros.clone().collect()),
+            }
+        }
+        task_slots(per_gyro, tasks)
+            .into_iter()
+            .zip(gyro_of)
+            .map(|(t, gs)| {
+                t.into_iter()
+                    .zip(gs)
+                    .map(|(s, g)| Sink {
+                        slots: Slots::Rows(s, &makers[g]),
+                        filled: 0,
+                    })
+                    .collect()
+            })
+            .collect()
+    }
+
+    /// The rows and each gyro's range, once every sink is full.
+    fn finish(mut self, all_full: bool) -> (Vec<RevolutionRow>, Vec<Range<usize>>) {
+        assert!(all_full, "cpu backend: a task left revolutions unwritten");
+        let total = self.ranges.last().map_or(0, |r| r.end);
+        // SAFETY: the tasks' sinks partition the first `total` spare slots
+        // (`sinks`), and every sink was filled completely (asserted above),
+        // so all of them are initialised `RevolutionRow`s (`Copy`, no
+        // invariants).
+        unsafe { self.rows.set_len(total) };
+        (self.rows, self.ranges)
     }
 }
 
@@ -538,35 +638,76 @@ impl Backend for CpuBackend {
         plans: &[Plan],
         progress: &Progress,
     ) -> Result<Vec<Vec<RevStats>>> {
-        if channels.len() != plans.len() {
-            return Err(Error::Usage(format!(
-                "cpu backend: {} channels but {} plans",
-                channels.len(),
-                plans.len()
-            )));
-        }
-        let jobs = channels
-            .iter()
-            .zip(plans)
-            .map(|(c, p)| Job::new(*c, p))
-            .collect::<Result<Vec<_>>>()?;
+        let jobs = jobs(channels, plans)?;
         let tasks = tasks(&jobs);
-        let total: u64 = channels.iter().map(|c| c.bytes()).sum();
-        let shares: Vec<u64> = tasks.iter().map(|t| t.window_starts(&jobs)).collect();
+        let mut outputs = Outputs::new(&jobs);
+        let sinks = outputs.sinks(&jobs, &tasks);
+        let full = self.run_tasks(&jobs, &tasks, sinks, progress);
+        Ok(outputs.finish(&jobs, full))
+    }
+
+    fn all_revolution_rows(
+        &self,
+        channels: &[Channel<'_>],
+        plans: &[Plan],
+        site: Option<&Site>,
+        progress: &Progress,
+    ) -> Result<(Vec<RevolutionRow>, Vec<Range<usize>>)> {
+        let jobs = jobs(channels, plans)?;
+        let tasks = tasks(&jobs);
+        let makers: Vec<RowMaker> = plans
+            .iter()
+            .enumerate()
+            .map(|(g, p)| RowMaker::new(g as u32, p, site))
+            .collect();
+        let mut outputs = RowOutputs::new(&jobs);
+        let sinks = outputs.sinks(&makers, &tasks);
+        let full = self.run_tasks(&jobs, &tasks, sinks, progress);
+        Ok(outputs.finish(full))
+    }
+}
+
+/// The jobs of `channels` with `plans`.
+fn jobs<'a>(channels: &[Channel<'a>], plans: &'a [Plan]) -> Result<Vec<Job<'a>>> {
+    if channels.len() != plans.len() {
+        return Err(Error::Usage(format!(
+            "cpu backend: {} channels but {} plans",
+            channels.len(),
+            plans.len()
+        )));
+    }
+    channels
+        .iter()
+        .zip(plans)
+        .map(|(c, p)| Job::new(*c, p))
+        .collect()
+}
+
+impl CpuBackend {
+    /// Runs every task on the rayon pool into its sinks; returns whether
+    /// every sink was filled.
+    fn run_tasks(
+        &self,
+        jobs: &[Job<'_>],
+        tasks: &[Task],
+        sinks: Vec<Vec<Sink<'_>>>,
+        progress: &Progress,
+    ) -> bool {
+        let total: u64 = jobs.iter().map(|j| j.channel.bytes()).sum();
+        let shares: Vec<u64> = tasks.iter().map(|t| t.window_starts(jobs)).collect();
         let starts: u64 = shares.iter().sum::<u64>().max(1);
         let done = AtomicU64::new(0);
         let path = self.path;
-        let mut outputs = Outputs::new(&jobs);
         let work: Vec<(&Task, u64, Vec<Sink<'_>>)> = tasks
             .iter()
             .zip(shares)
-            .zip(outputs.sinks(&tasks))
+            .zip(sinks)
             .map(|((t, share), sinks)| (t, share, sinks))
             .collect();
         let full = work
             .into_par_iter()
             .map_init(Scratch::new, |sc, (task, share, mut sinks)| {
-                dispatch::run(path, &jobs, task, sc, &mut sinks);
+                dispatch::run(path, jobs, task, sc, &mut sinks);
                 let share = share * total / starts;
                 done.fetch_add(share, Ordering::Relaxed);
                 progress.advance(share);
@@ -574,6 +715,6 @@ impl Backend for CpuBackend {
             })
             .reduce(|| true, |a, b| a && b);
         progress.advance(total.saturating_sub(done.load(Ordering::Relaxed)));
-        Ok(outputs.finish(&jobs, full))
+        full
     }
 }

@@ -258,6 +258,6 @@ pub fn span(
             }
         }
         st.invalid = inv;
-        out.push(st);
+        out.push(rev, st);
     }
 }
