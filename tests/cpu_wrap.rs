@@ -69,11 +69,14 @@ fn wrap_heavy_in_every_dtype() {
 /// the offset compact form (|D| > 2L and D within L of a reference) or the
 /// exact pairs (anything else), `L` = `COMPACT_LIMIT_RAD`. Drifts that put D
 /// below L (plain), between L and 2L (exact) and far above (offset) all
-/// agree with the reference at the usual tolerance.
+/// agree with the reference at the usual tolerance; fractional lags (exact
+/// pairs throughout) at the same drifts too.
 #[test]
 fn every_compact_form_and_the_exact_fallback_agree() {
     use spinoff::backend::cpu::angle32::COMPACT_LIMIT_RAD as L;
-    for n in [50.0, 2000.0] {
+    // Whole even n (one difference array, the compact forms), odd n (h
+    // fractional) and fractional n (both lags fractional).
+    for n in [50.0, 2000.0, 51.0, 50.6, 2000.4] {
         let half_period_s = n / 200.0;
         for d_over_l in [0.5, 1.5, 2.5, 10.0, 100.0] {
             let revs = if n > 1000.0 { 6 } else { 40 };
