@@ -54,7 +54,9 @@ pub struct Summary {
     pub adapter: Option<crate::gpu::AdapterSummary>,
     /// Bytes of sample data processed.
     pub bytes_processed: u64,
-    /// Wall time of the backend's statistics, s.
+    /// Wall time of the backend's statistics and their solve into rows
+    /// ([`crate::backend::Backend::all_revolution_rows`]; the cpu backend
+    /// solves each revolution as it is made), s.
     pub kernel_s: f64,
     /// Wall time of the whole processing (plan, kernel, solve), s.
     pub wall_s: f64,
