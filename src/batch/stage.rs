@@ -29,7 +29,12 @@ pub fn write(
     remove_stale(dir);
     check_replaceable(dir)?;
     let stage = AtomicDir::create(dir)?;
-    write_results(results, stage.path(), opts)?;
+    // Always durable: resume trusts the results it finds after a crash.
+    let durable = OutputOptions {
+        durable: true,
+        ..*opts
+    };
+    write_results(results, stage.path(), &durable)?;
     let path = stage.path().join(IDENTITY);
     let written = fs::File::create(&path).and_then(|mut f| {
         f.write_all(&identity.to_json())?;

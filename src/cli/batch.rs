@@ -57,7 +57,7 @@ pub fn run(args: BatchArgs, quiet: bool) -> Result<()> {
         output: OutputOptions {
             revolutions_csv: !args.no_csv,
             plot: !args.no_plot,
-            // Resume trusts the results it finds: they must survive a crash.
+            // (batch syncs its results whatever this says: see batch::stage)
             durable: true,
         },
         rehash: args.rehash,
