@@ -8,6 +8,9 @@
 //! THP `enabled` is `always` or `madvise`); elsewhere, and when the advice is
 //! refused, they are ordinary vectors. The advice never changes contents.
 
+use std::mem::MaybeUninit;
+use std::ops::Range;
+
 /// Below this many bytes the advice is not worth a system call.
 const ADVISE_BYTES: usize = 8 << 20;
 
@@ -20,6 +23,55 @@ pub fn large_vec<T>(capacity: usize) -> Vec<T> {
         advise_huge(v.as_ptr().cast::<u8>(), bytes);
     }
     v
+}
+
+/// One gyro-major table with room for a given number of elements per
+/// gyro ([`large_vec`]), handed out as one slot slice per gyro to be filled
+/// in parallel, then made whole.
+pub struct GyroMajor<T> {
+    vec: Vec<T>,
+    ranges: Vec<Range<usize>>,
+}
+
+impl<T: Copy> GyroMajor<T> {
+    /// Room for `lens[g]` elements for gyro `g`, in gyro order.
+    pub fn new(lens: impl IntoIterator<Item = usize>) -> GyroMajor<T> {
+        let mut ranges = Vec::new();
+        let mut total = 0;
+        for len in lens {
+            ranges.push(total..total + len);
+            total += len;
+        }
+        GyroMajor {
+            vec: large_vec(total),
+            ranges,
+        }
+    }
+
+    /// Each gyro's slots, in gyro order.
+    pub fn slots(&mut self) -> Vec<&mut [MaybeUninit<T>]> {
+        let total = self.ranges.last().map_or(0, |r| r.end);
+        let mut rest = &mut self.vec.spare_capacity_mut()[..total];
+        let mut out = Vec::with_capacity(self.ranges.len());
+        for r in &self.ranges {
+            let (head, tail) = std::mem::take(&mut rest).split_at_mut(r.len());
+            out.push(head);
+            rest = tail;
+        }
+        out
+    }
+
+    /// The table and each gyro's range of it.
+    ///
+    /// # Safety
+    /// Every slot of the last [`GyroMajor::slots`] has been written.
+    pub unsafe fn assume_written(mut self) -> (Vec<T>, Vec<Range<usize>>) {
+        let total = self.ranges.last().map_or(0, |r| r.end);
+        // SAFETY: the slots partition the first `total` spare elements and
+        // all were written (the caller's contract); `T: Copy` has no drop.
+        unsafe { self.vec.set_len(total) };
+        (self.vec, self.ranges)
+    }
 }
 
 #[cfg(target_os = "linux")]
@@ -55,5 +107,19 @@ mod tests {
             v.extend((0..n as u64).map(|i| i * 3));
             assert!(v.iter().enumerate().all(|(i, &x)| x == i as u64 * 3));
         }
+    }
+
+    #[test]
+    fn gyro_major_slots_partition_the_table() {
+        let mut t: GyroMajor<u32> = GyroMajor::new([3, 0, 5]);
+        for (g, slots) in t.slots().into_iter().enumerate() {
+            for (i, s) in slots.iter_mut().enumerate() {
+                s.write(10 * g as u32 + i as u32);
+            }
+        }
+        // SAFETY: every slot was written above.
+        let (v, ranges) = unsafe { t.assume_written() };
+        assert_eq!(v, [0, 1, 2, 20, 21, 22, 23, 24]);
+        assert_eq!(ranges, [0..3, 3..3, 3..8]);
     }
 }

@@ -316,22 +316,29 @@ impl Geometry {
     }
 
     /// Revolution `k` (−1: the leading partial), with its picks and footprint.
-    fn revolution(&self, k: i64) -> Revolution {
+    /// Revolution `k`'s first window start, one past its last, whether it
+    /// is complete, and its phase-0 instant.
+    #[inline]
+    fn bounds(&self, k: i64) -> (usize, usize, bool, f64) {
         let last = self.last.unwrap_or(0);
-        let n = self.n;
-        let (start, end, complete, phase_zero) = if k < 0 {
+        if k < 0 {
             let first = Geometry::ceil(self.p0);
-            (0, first.min(last + 1), false, self.p0 - n)
+            (0, first.min(last + 1), false, self.p0 - self.n)
         } else {
             let pk = self.phase_zero(k);
-            let end_full = Geometry::ceil(pk + n);
+            let end_full = Geometry::ceil(pk + self.n);
             (
                 Geometry::ceil(pk),
                 end_full.min(last + 1),
                 end_full - 1 <= last,
                 pk,
             )
-        };
+        }
+    }
+
+    fn revolution(&self, k: i64) -> Revolution {
+        let last = self.last.unwrap_or(0);
+        let (start, end, complete, phase_zero) = self.bounds(k);
         let mut picks = [None; 4];
         let mut lo = start;
         let mut hi = end.saturating_sub(1) + self.reach;
@@ -441,12 +448,7 @@ impl Revolutions {
     /// The revolution at position `i` (panics past the end, like indexing).
     #[inline]
     pub fn get(&self, i: usize) -> Revolution {
-        assert!(
-            i < self.len(),
-            "revolution {i} of a plan with {} revolutions",
-            self.len()
-        );
-        self.geometry.revolution(i as i64 - i64::from(self.leading))
+        self.geometry.revolution(self.number(i))
     }
 
     /// The number, phase-0 instant and completeness of the revolution at
@@ -454,31 +456,27 @@ impl Revolutions {
     /// the picks and footprint (what the solve needs per row).
     #[inline]
     pub fn label(&self, i: usize) -> (i64, f64, bool) {
-        assert!(i < self.len());
-        let g = &self.geometry;
-        let k = i as i64 - i64::from(self.leading);
-        if k < 0 {
-            (k, g.p0 - g.n, false)
-        } else {
-            // The revolutions before the last are complete (`Revolutions::new`).
-            (k, g.phase_zero(k), (k as usize) < self.complete)
-        }
+        let k = self.number(i);
+        let (_, _, complete, phase_zero) = self.geometry.bounds(k);
+        (k, phase_zero, complete)
     }
 
     /// One past the last window start of the revolution at position `i`
     /// (`get(i).end`, without the picks and footprint).
     #[inline]
     pub fn end_of(&self, i: usize) -> usize {
-        assert!(i < self.len());
-        let g = &self.geometry;
-        let last = g.last.unwrap_or(0);
-        let k = i as i64 - i64::from(self.leading);
-        let end = if k < 0 {
-            Geometry::ceil(g.p0)
-        } else {
-            Geometry::ceil(g.phase_zero(k) + g.n)
-        };
-        end.min(last + 1)
+        self.geometry.bounds(self.number(i)).1
+    }
+
+    /// The revolution number `k` at position `i` (panics past the end).
+    #[inline]
+    fn number(&self, i: usize) -> i64 {
+        assert!(
+            i < self.len(),
+            "revolution {i} of a plan with {} revolutions",
+            self.len()
+        );
+        i as i64 - i64::from(self.leading)
     }
 
     /// The revolutions at positions `range`, in order.

@@ -212,15 +212,24 @@ pub fn process(
             (&plans[f], &rows[per_gyro[f].clone()]),
             (&plans[r], &rows[per_gyro[r].clone()]),
         );
-        let valid = || prs.iter().filter(|r| r.valid);
-        let omega_x = Stat::of(valid().map(|r| r.omega_x_deg_h));
-        let omega_z = Stat::of(valid().map(|r| r.omega_z_deg_h));
+        let [tilt_z, tilt_x, omega_x, omega_z] = solve::column_stats(
+            &prs,
+            |r| r.valid,
+            |r| {
+                [
+                    r.tilt_z_urad,
+                    r.tilt_x_urad,
+                    r.omega_x_deg_h,
+                    r.omega_z_deg_h,
+                ]
+            },
+        );
         let lat = crate::earth::latitude_deg(omega_z.mean / crate::earth::RAD_S_TO_DEG_H);
         pair_summaries.push(PairSummary {
             forward: entry.forward.clone(),
             reverse: entry.reverse.clone(),
-            tilt_z_urad: Stat::of(valid().map(|r| r.tilt_z_urad)),
-            tilt_x_urad: Stat::of(valid().map(|r| r.tilt_x_urad)),
+            tilt_z_urad: tilt_z,
+            tilt_x_urad: tilt_x,
             omega_x_deg_h: omega_x,
             omega_z_deg_h: omega_z,
             latitude_deg: lat,

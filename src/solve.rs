@@ -240,32 +240,17 @@ pub fn solve_rows(
     stats: &[Vec<RevStats>],
     site: Option<&Site>,
 ) -> (Vec<RevolutionRow>, Vec<std::ops::Range<usize>>) {
-    let mut ranges = Vec::with_capacity(stats.len());
-    let mut total = 0;
-    for st in stats {
-        ranges.push(total..total + st.len());
-        total += st.len();
-    }
-    let mut rows: Vec<RevolutionRow> = crate::memory::large_vec(total);
-    let mut rest = &mut rows.spare_capacity_mut()[..total];
-    let mut slots: Vec<&mut [MaybeUninit<RevolutionRow>]> = Vec::with_capacity(stats.len());
-    for st in stats {
-        let (head, tail) = std::mem::take(&mut rest).split_at_mut(st.len());
-        slots.push(head);
-        rest = tail;
-    }
-    slots
+    let mut table = crate::memory::GyroMajor::new(stats.iter().map(Vec::len));
+    table
+        .slots()
         .into_par_iter()
         .zip(plans)
         .zip(stats)
         .enumerate()
         .for_each(|(g, ((out, plan), st))| gyro_rows_into(g as u32, plan, st, site, out));
-    // SAFETY: the slots partition the first `total` spare elements, and
-    // `gyro_rows_into` wrote every slot of each (it panics otherwise, and a
-    // panic propagates out of `for_each` before this line). `RevolutionRow`
-    // is `Copy` with no invariants.
-    unsafe { rows.set_len(total) };
-    (rows, ranges)
+    // SAFETY: `gyro_rows_into` wrote every slot of each gyro (it panics
+    // otherwise, and a panic propagates out of `for_each` before this line).
+    unsafe { table.assume_written() }
 }
 
 impl RevolutionRow {
@@ -357,28 +342,12 @@ pub struct Stat {
 }
 
 impl Stat {
-    /// The statistics of the finite values of `values`: two passes (the
-    /// mean, then the squared deviations from it) with no allocation, each
-    /// summed in four interleaved partial sums so that the additions do not
-    /// wait on one another (5 M rows per run at 2 rotations/s).
-    pub fn of(values: impl Iterator<Item = f64> + Clone) -> Stat {
-        let finite = values.filter(|x| x.is_finite());
-        let (sum, count) = sum4(finite.clone());
-        if count == 0 {
-            return Stat {
-                mean: f64::NAN,
-                std: f64::NAN,
-                count,
-            };
-        }
-        let mean = sum / count as f64;
-        let std = if count > 1 {
-            let (ss, _) = sum4(finite.map(|x| (x - mean) * (x - mean)));
-            (ss / (count - 1) as f64).sqrt()
-        } else {
-            f64::NAN
-        };
-        Stat { mean, std, count }
+    /// The statistics of the finite values of `values` (for small sets:
+    /// they are collected first; tables use [`column_stats`]).
+    pub fn of(values: impl Iterator<Item = f64>) -> Stat {
+        let v: Vec<f64> = values.collect();
+        let [stat] = column_stats(&v, |_| true, |&x| [x]);
+        stat
     }
 }
 
@@ -419,15 +388,4 @@ pub fn column_stats<R, const N: usize>(
         },
         count: count[i],
     })
-}
-
-/// The sum and count of `values`, in four partial sums.
-fn sum4(values: impl Iterator<Item = f64>) -> (f64, usize) {
-    let mut acc = [0.0f64; 4];
-    let mut count = 0usize;
-    for x in values {
-        acc[count % 4] += x;
-        count += 1;
-    }
-    ((acc[0] + acc[1]) + (acc[2] + acc[3]), count)
 }

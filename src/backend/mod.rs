@@ -73,6 +73,21 @@ pub trait Backend: Send + Sync {
     }
 }
 
+/// [`Backend::revolution_stats`] for a backend whose work is organised in
+/// [`Backend::all_revolution_stats`]: the one channel as a recording of one.
+pub(crate) fn one_channel_via_all<B: Backend + ?Sized>(
+    backend: &B,
+    channel: &Channel<'_>,
+    plan: &Plan,
+) -> Result<Vec<RevStats>> {
+    let mut all = backend.all_revolution_stats(
+        std::slice::from_ref(channel),
+        std::slice::from_ref(plan),
+        &Progress::hidden(),
+    )?;
+    Ok(all.pop().unwrap_or_default())
+}
+
 /// The backend asked for on the command line.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
 #[serde(rename_all = "lowercase")]

@@ -308,12 +308,7 @@ impl Backend for GpuBackend {
     }
 
     fn revolution_stats(&self, channel: &Channel<'_>, plan: &Plan) -> Result<Vec<RevStats>> {
-        let mut all = self.all_revolution_stats(
-            std::slice::from_ref(channel),
-            std::slice::from_ref(plan),
-            &Progress::hidden(),
-        )?;
-        Ok(all.pop().unwrap_or_default())
+        crate::backend::one_channel_via_all(self, channel, plan)
     }
 
     fn all_revolution_stats(

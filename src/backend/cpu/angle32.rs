@@ -407,11 +407,10 @@ fn sampled_d(x: &[f32], w1: usize, i: usize, wrap: Option<Wrap32>) -> f32 {
 /// to skip the compact pass where it would fail anyway; and D at window
 /// start 0 (the offset form's reference candidate).
 fn sampled_bound(x: &[f32], w1: usize, n: usize, wrap: Option<Wrap32>) -> (f32, f32) {
-    let m = (0..n)
-        .step_by(257)
-        .map(|i| sampled_d(x, w1, i, wrap).abs())
-        .fold(0.0f32, f32::max);
-    (m, sampled_d(x, w1, 0, wrap))
+    (
+        sampled_spread(x, w1, n, wrap, 0.0),
+        sampled_d(x, w1, 0, wrap),
+    )
 }
 
 /// The same estimate of max |D − reference|.

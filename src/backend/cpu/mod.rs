@@ -40,6 +40,7 @@ use rayon::prelude::*;
 use super::Backend;
 use crate::error::{Error, Result};
 use crate::manifest::{Quantity, Site};
+use crate::memory::GyroMajor;
 use crate::npy::Samples;
 use crate::plan::{Plan, Revolution};
 use crate::progress::Progress;
@@ -172,17 +173,20 @@ impl<'a> Sink<'a> {
     }
 }
 
+/// A gyro's index and some of its slots.
+type GyroSlots<'a, T> = (usize, &'a mut [MaybeUninit<T>]);
+
 /// Cuts each gyro's slots (`per_gyro[g]`, one per revolution) into the
-/// slots of every task, in task order (tasks cover each gyro's revolutions
-/// in order, each exactly once).
+/// slots of every task, in task order, each with its gyro (tasks cover each
+/// gyro's revolutions in order, each exactly once).
 fn task_slots<'a, T>(
     mut per_gyro: Vec<&'a mut [MaybeUninit<T>]>,
     tasks: &[Task],
-) -> Vec<Vec<&'a mut [MaybeUninit<T>]>> {
+) -> Vec<Vec<GyroSlots<'a, T>>> {
     let mut take = |g: usize, n: usize| {
         let (head, tail) = std::mem::take(&mut per_gyro[g]).split_at_mut(n);
         per_gyro[g] = tail;
-        head
+        (g, head)
     };
     tasks
         .iter()
@@ -224,7 +228,7 @@ impl Outputs {
             .into_iter()
             .map(|t| {
                 t.into_iter()
-                    .map(|s| Sink {
+                    .map(|(_, s)| Sink {
                         slots: Slots::Stats(s),
                         filled: 0,
                     })
@@ -244,71 +248,6 @@ impl Outputs {
             unsafe { v.set_len(j.plan.revolutions.len()) };
         }
         self.vecs
-    }
-}
-
-/// One gyro-major vector with room for every gyro's rows.
-struct RowOutputs {
-    rows: Vec<RevolutionRow>,
-    ranges: Vec<Range<usize>>,
-}
-
-impl RowOutputs {
-    fn new(jobs: &[Job<'_>]) -> RowOutputs {
-        let mut ranges = Vec::with_capacity(jobs.len());
-        let mut total = 0;
-        for j in jobs {
-            ranges.push(total..total + j.plan.revolutions.len());
-            total += j.plan.revolutions.len();
-        }
-        RowOutputs {
-            rows: crate::memory::large_vec(total),
-            ranges,
-        }
-    }
-
-    /// The sinks of every task, in task order, solving with `makers[g]`.
-    fn sinks<'a>(&'a mut self, makers: &'a [RowMaker], tasks: &[Task]) -> Vec<Vec<Sink<'a>>> {
-        let total = self.ranges.last().map_or(0, |r| r.end);
-        let mut rest = &mut self.rows.spare_capacity_mut()[..total];
-        let mut per_gyro = Vec::with_capacity(self.ranges.len());
-        for r in &self.ranges {
-            let (head, tail) = std::mem::take(&mut rest).split_at_mut(r.len());
-            per_gyro.push(head);
-            rest = tail;
-        }
-        let mut gyro_of = Vec::new();
-        for t in tasks {
-            match t {
-                Task::Single { gyro, .. } => gyro_of.push(vec![*gyro]),
-                Task::Group { gyros, .. } => gyro_of.push(gyros.clone().collect()),
-            }
-        }
-        task_slots(per_gyro, tasks)
-            .into_iter()
-            .zip(gyro_of)
-            .map(|(t, gs)| {
-                t.into_iter()
-                    .zip(gs)
-                    .map(|(s, g)| Sink {
-                        slots: Slots::Rows(s, &makers[g]),
-                        filled: 0,
-                    })
-                    .collect()
-            })
-            .collect()
-    }
-
-    /// The rows and each gyro's range, once every sink is full.
-    fn finish(mut self, all_full: bool) -> (Vec<RevolutionRow>, Vec<Range<usize>>) {
-        assert!(all_full, "cpu backend: a task left revolutions unwritten");
-        let total = self.ranges.last().map_or(0, |r| r.end);
-        // SAFETY: the tasks' sinks partition the first `total` spare slots
-        // (`sinks`), and every sink was filled completely (asserted above),
-        // so all of them are initialised `RevolutionRow`s (`Copy`, no
-        // invariants).
-        unsafe { self.rows.set_len(total) };
-        (self.rows, self.ranges)
     }
 }
 
@@ -624,12 +563,7 @@ impl Backend for CpuBackend {
     }
 
     fn revolution_stats(&self, channel: &Channel<'_>, plan: &Plan) -> Result<Vec<RevStats>> {
-        let mut all = self.all_revolution_stats(
-            std::slice::from_ref(channel),
-            std::slice::from_ref(plan),
-            &Progress::hidden(),
-        )?;
-        Ok(all.pop().unwrap_or_default())
+        super::one_channel_via_all(self, channel, plan)
     }
 
     fn all_revolution_stats(
@@ -660,10 +594,23 @@ impl Backend for CpuBackend {
             .enumerate()
             .map(|(g, p)| RowMaker::new(g as u32, p, site))
             .collect();
-        let mut outputs = RowOutputs::new(&jobs);
-        let sinks = outputs.sinks(&makers, &tasks);
+        let mut table = GyroMajor::new(plans.iter().map(|p| p.revolutions.len()));
+        let sinks = task_slots(table.slots(), &tasks)
+            .into_iter()
+            .map(|t| {
+                t.into_iter()
+                    .map(|(g, s)| Sink {
+                        slots: Slots::Rows(s, &makers[g]),
+                        filled: 0,
+                    })
+                    .collect()
+            })
+            .collect();
         let full = self.run_tasks(&jobs, &tasks, sinks, progress);
-        Ok(outputs.finish(full))
+        assert!(full, "cpu backend: a task left revolutions unwritten");
+        // SAFETY: the tasks' sinks partition every gyro's slots
+        // (`task_slots`), and every sink was filled completely (asserted).
+        Ok(unsafe { table.assume_written() })
     }
 }
 
