@@ -66,11 +66,14 @@ fn wrap_heavy_in_every_dtype() {
 }
 
 /// The f32 kernel picks, span by span, the plain compact form (|D| ≤ L),
-/// the offset compact form (|D| > 2L and D within L of a reference) or the
-/// exact pairs (anything else), `L` = `COMPACT_LIMIT_RAD`. Drifts that put D
-/// below L (plain), between L and 2L (exact) and far above (offset) all
-/// agree with the reference at the usual tolerance; fractional lags (exact
-/// pairs throughout) at the same drifts too.
+/// the offset compact form (D within L' = min(L, |R|/2.001) of a reference
+/// R) or the exact pairs (anything else), `L` = `COMPACT_LIMIT_RAD`. Drifts
+/// that put D below L (plain), between L and 2L (offset with L' < L) and far
+/// above (offset) all agree with the reference at the usual tolerance;
+/// fractional lags (exact pairs throughout) at the same drifts too. (A
+/// realistic tilt spreads D by 4·amplitude ≪ L', so whole even lags reach
+/// the exact pairs through spans with a NaN sample: `tests/invalid_samples.rs`,
+/// `tests/cpu_edges.rs`.)
 #[test]
 fn every_compact_form_and_the_exact_fallback_agree() {
     use spinoff::backend::cpu::angle32::COMPACT_LIMIT_RAD as L;

@@ -34,20 +34,26 @@
 //!   most [`COMPACT_LIMIT_RAD`] (1.7·10⁻² rad: any realistic bias at 2
 //!   rotations/s), one rounded f32 per difference is enough — its error
 //!   2⁻²⁴·|D| moves the tilt by ≤ 10⁻⁹ rad — and the low parts are dropped:
-//!   half the arithmetic and memory traffic. The wrap then uses the split
-//!   half period, `(a − k·H_hi) − (b + k·H_hi) − k·2H_lo`, exact by Sterbenz
-//!   because a small D across ±π puts both samples near ±π. The bound is
-//!   checked on the computed D; a span that exceeds it is redone exactly.
+//!   half the arithmetic and memory traffic. Where no lane of a vector
+//!   wraps this is the plain `fl(a − b)`; a vector with a wrap uses the
+//!   split half period, `(a − k·H_hi) − (b + k·H_hi) − k·2H_lo`, exact by
+//!   Sterbenz because a small D across ±π puts both samples near ±π. The
+//!   bound is checked on every computed D; a span that exceeds it is
+//!   redone exactly.
 //! - The offset compact form: a gyro with a large rate offset has a large
 //!   but nearly constant D (at 0.05 rotations/s a bias of 400°/h is 0.02 rad
 //!   per half period). The span then stores `e = D − R` for one f32
-//!   reference `R` (a D of the span): the exact pair of D less R, rounded
-//!   once. `hi − R` is exact by Sterbenz (every `hi` lies within
-//!   `R ± COMPACT_LIMIT`, and `|R| > 2·COMPACT_LIMIT` puts it in `[R/2, 2R]`),
-//!   so `e` carries one rounding, `≤ 2⁻²⁴·|e|`, and the compact bound
-//!   applies to `|e|` instead of `|D|`. R cancels exactly from
-//!   `y₄ = e(i+h) − e(i)`, and the rate sum gets `2R` per window start back
-//!   in f64. One array and one rounding instead of two, as for a small D.
+//!   reference `R` (a D of the span), with the bound `L = min(limit,
+//!   |R|/2.001)` on |e|. Where a vector's samples are all at least
+//!   `2.001·(|R| + L)` from 0, `fl(a − b)` is exact (Sterbenz: |a − b| ≤
+//!   |R| + L puts a/b in [1/2, 2]) and so is `e = fl(a − b) − R` (D lies in
+//!   `R ± L ⊂ [R/2, 2R]`); elsewhere (a sample near 0, a wrap) `e` is the
+//!   exact pair of D less R, rounded once (`hi − R` is exact by Sterbenz
+//!   for the same reason). Either way `e` carries at most one rounding,
+//!   `≤ 2⁻²⁴·|e|`, and the compact bound applies to `|e|` instead of `|D|`.
+//!   R cancels exactly from `y₄ = e(i+h) − e(i)`, and the rate sum gets
+//!   `2R` per window start back in f64. One array and one rounding instead
+//!   of two, as for a small D.
 //!
 //! Condition (as in METHOD §7): `|θ(t+h) − θ(t)| < π` (half the wrap period),
 //! so that `wrap(θ(t+h) − θ(t))` equals the reference's per-sample unwrap.
@@ -68,6 +74,10 @@ pub const BLOCK: usize = 64;
 /// (any gyro's bias); faster drifts, wrap-heavy data and fractional lags use
 /// the exact pairs.
 pub const COMPACT_LIMIT_RAD: f64 = 1e-9 * 16_777_216.0;
+
+/// The offset form needs `|R| > 2·limit` (Sterbenz for `hi − R`): this
+/// much, so that the roundings of the tested values cannot tip it.
+const OFFSET_MARGIN: f64 = 2.001;
 
 /// Readable (never written, possibly stale) entries after the difference
 /// arrays, so that a revolution's last partial vector loads a whole vector;
@@ -313,7 +323,8 @@ pub fn all_finite<S: Simd>(s: S, x: &[f32]) -> bool {
 /// of `x` (x[0] is the first sample of the span's footprint).
 ///
 /// Returns whether the compact form was used (see [`COMPACT_LIMIT_RAD`]),
-/// and `true` if the pass proved every sample finite (see [`compact_pass`]).
+/// and `true` if the pass proved every sample finite (see [`compact_pass`]:
+/// the compact form is only used when it did).
 #[inline(always)]
 fn differences<S: Simd>(
     s: S,
@@ -354,43 +365,95 @@ unsafe fn even_body<S: Simd, const WRAP: bool>(s: S, p: Ptrs, w1: usize, w: Wrap
     }
 }
 
-/// Even lags, compact form, one vector at `i`: D1 = wrap(x[i+h] − x[i])
-/// rounded once; returns |D1| for the span's bound. With a wrap (k = ±1)
-/// and a small D both samples lie near ±P/2, so `a − k·H_hi` and
+/// The constants of one compact pass (stored unit).
+#[derive(Clone, Copy)]
+struct Compact {
+    /// The reference R (0: the plain form).
+    reference: f32,
+    /// The compact bound on |D − R| ([`COMPACT_LIMIT_RAD`], rounded down).
+    limit: f32,
+    /// The offset form's fast path needs `|x[i]| ≥ floor` (see [`compact_body`]).
+    floor: f32,
+}
+
+impl Compact {
+    /// The constants for `reference` and a bound of `limit` (stored unit).
+    fn new(reference: f32, limit: f64) -> Compact {
+        // Rounded down: the f32 test |e| ≤ limit then implies the f64 bound.
+        let mut l = limit as f32;
+        if f64::from(l) > limit {
+            l = l.next_down();
+        }
+        // 2·(|R| + limit) with room for the roundings of the tested values.
+        let floor = (OFFSET_MARGIN * (f64::from(reference.abs()) + limit)) as f32;
+        Compact {
+            reference,
+            limit: l,
+            floor: floor.next_up(),
+        }
+    }
+}
+
+/// Even lags, compact form, one vector at `i`: stores `D1 − R` (one f32 per
+/// difference) and returns whether all of its lanes are finite and within
+/// the compact bound.
+///
+/// The fast path is a plain `d = fl(a − b)` (`a = x[i+h]`, `b = x[i]`):
+/// - plain form (R = 0): one rounding, `≤ 2⁻²⁴·|D|`, as the compact form
+///   allows, when no lane wraps (a wrap makes |d| ≈ P, far above the bound);
+/// - offset form: when `|e| = |fl(d − R)| ≤ limit` and `|b| ≥ floor =
+///   2.001·(|R| + limit)`, |a − b| ≤ |R| + limit (to a rounding) puts `a/b`
+///   in `[1/2, 2]`, so `d` is exact (Sterbenz), and `d` lies within
+///   `R ± limit ⊂ [R/2, 2R]` (|R| > 2·limit), so `e = d − R` is exact too.
+///
+/// A vector with any lane outside (a wrap, a sample near 0 for the offset
+/// form, a non-finite value) is redone with the exact forms: with a wrap
+/// (k = ±1) and a small D both samples lie near ±P/2, so `a − k·H_hi` and
 /// `b + k·H_hi` (H = P/2 split in f32) are exact by Sterbenz and their
 /// difference rounds at the spacing of D: the unwrapped `a − b` ≈ ±P is
-/// never rounded into the result (DESIGN §3's split-π form).
+/// never rounded into the result (DESIGN §3's split-π form); the offset
+/// form takes the exact pair of D less R, rounded once (module docs).
 ///
 /// # Safety
-/// As [`even_body`], for `d1h` only.
+/// `x[i .. i + h + LANES]` readable and `d1h[i .. i + LANES]` writable (see the caller).
 #[inline(always)]
 unsafe fn compact_body<S: Simd, const WRAP: bool, const OFFSET: bool>(
     s: S,
     p: Ptrs,
     w1: usize,
     w: Wrap32,
-    reference: f32,
+    c: Compact,
     i: usize,
-) -> S::V {
+) -> bool {
+    let abs = |v| s.and(v, s.splat(f32::from_bits(0x7fff_ffff)));
     // SAFETY: forwarded from the caller's contract.
     unsafe {
         let (a, b) = (s.load_ptr(p.x.add(i + w1)), s.load_ptr(p.x.add(i)));
-        let d = if OFFSET {
-            // The exact pair less R, rounded once (module docs).
+        let d = s.sub(a, b);
+        let limit = s.splat(c.limit);
+        let (e, fast) = if OFFSET {
+            let e = s.sub(d, s.splat(c.reference));
+            (e, !s.any_above2(abs(e), limit, s.splat(c.floor), abs(b)))
+        } else {
+            (d, !s.any_above(abs(d), limit))
+        };
+        let e = if fast {
+            e
+        } else if OFFSET {
             let (hi, lo) = two_diff::<S, WRAP>(s, a, b, w);
-            s.add(s.sub(hi, s.splat(reference)), lo)
+            s.add(s.sub(hi, s.splat(c.reference)), lo)
         } else if WRAP {
             let magic = s.splat(ROUND_MAGIC);
-            let k = s.sub(s.mul_add(s.sub(a, b), s.splat(w.inv), magic), magic);
+            let k = s.sub(s.mul_add(d, s.splat(w.inv), magic), magic);
             let half_hi = s.splat(0.5 * w.neg_hi);
             let t = s.mul_add(k, half_hi, a);
             let u = s.sub(b, s.mul(k, half_hi));
             s.mul_add(k, s.splat(w.neg_lo), s.sub(t, u))
         } else {
-            s.sub(a, b)
+            return false;
         };
-        s.store_ptr(p.d1h.add(i), d);
-        s.and(d, s.splat(f32::from_bits(0x7fff_ffff)))
+        s.store_ptr(p.d1h.add(i), e);
+        fast || !s.any_above(abs(e), limit)
     }
 }
 
@@ -398,12 +461,21 @@ unsafe fn compact_body<S: Simd, const WRAP: bool, const OFFSET: bool>(
 fn sampled_d(x: &[f32], w1: usize, i: usize, wrap: Option<Wrap32>) -> f32 {
     let d = x[i + w1] - x[i];
     match wrap {
-        Some(w) => d + w.neg_hi * (d * w.inv).round(),
+        // Rounded with the magic constant (`f32::round` is a libm call on
+        // the x86-64 baseline); a wrong k for absurd samples only
+        // misguides this estimate, never a result.
+        Some(w) => d + w.neg_hi * ((d * w.inv + ROUND_MAGIC) - ROUND_MAGIC),
         None => d,
     }
 }
 
-/// A quick estimate of max |D| (stored unit) from every 257th window start,
+/// Window starts between the samples of [`sampled_bound`]: about 8 per
+/// span, at least 257 apart.
+fn sample_step(n: usize) -> usize {
+    (n / 8).max(257)
+}
+
+/// A quick estimate of max |D| (stored unit) from about 8 window starts,
 /// to skip the compact pass where it would fail anyway; and D at window
 /// start 0 (the offset form's reference candidate).
 fn sampled_bound(x: &[f32], w1: usize, n: usize, wrap: Option<Wrap32>) -> (f32, f32) {
@@ -416,60 +488,45 @@ fn sampled_bound(x: &[f32], w1: usize, n: usize, wrap: Option<Wrap32>) -> (f32, 
 /// The same estimate of max |D − reference|.
 fn sampled_spread(x: &[f32], w1: usize, n: usize, wrap: Option<Wrap32>, reference: f32) -> f32 {
     (0..n)
-        .step_by(257)
+        .step_by(sample_step(n))
         .map(|i| (sampled_d(x, w1, i, wrap) - reference).abs())
         .fold(0.0f32, f32::max)
 }
 
-/// The compact pass over `n` window starts: stores `D − reference` (rounded
-/// once) in `p.d1h[..n]`, returns max |D − reference| (stored unit) and
-/// whether every value stored is finite. The pass reads every sample of the
-/// span (`x[i]` and `x[i + h]` for `i < count + h` cover `x[..count + 2h]`),
-/// and a non-finite sample makes its differences non-finite, so `true`
-/// proves the span clean; `false` may also come from an f32 overflow of
-/// finite samples, so the caller then checks the samples themselves.
+/// The compact pass over `n` window starts: stores `D − R` in `p.d1h[..n]`
+/// ([`compact_body`]) and returns whether the compact form holds: every
+/// stored value finite and within the bound. It stops at the first vector
+/// that is not. The pass reads every sample of the span (`x[i]` and
+/// `x[i + h]` for `i < count + h` cover `x[..count + 2h]`), and a
+/// non-finite sample makes its differences non-finite, so `true` also
+/// proves the span's samples finite.
 #[inline(always)]
 fn compact_pass<S: Simd, const WRAP: bool, const OFFSET: bool>(
     s: S,
     p: Ptrs,
     w1: usize,
     w: Wrap32,
-    reference: f32,
+    c: Compact,
     n: usize,
-) -> (f64, bool) {
+) -> bool {
     if n < lanes(s) {
-        let (mut m, mut fin) = (0.0f32, true);
-        for i in 0..n {
-            // SAFETY: i + 1 ≤ n: the loads end at n − 1 + h < x.len()
-            // (asserted by the caller), the store inside d1h[..n] (sized).
-            let e = unsafe { compact_body::<_, WRAP, OFFSET>(Scalar, p, w1, w, reference, i) };
-            m = m.max(e);
-            fin &= e.is_finite();
-        }
-        return (f64::from(m), fin);
+        // SAFETY: i + 1 ≤ n: the loads end at n − 1 + h < x.len()
+        // (asserted by the caller), the store inside d1h[..n] (sized).
+        return (0..n).all(|i| unsafe { compact_body::<_, WRAP, OFFSET>(Scalar, p, w1, w, c, i) });
     }
-    // v − v is +0 for every finite v and NaN otherwise.
-    let (mut m, mut fin) = (s.splat(0.0), s.splat(0.0));
     let last = n - lanes(s);
     let mut i = 0;
     while i <= last {
         // SAFETY: i + LANES ≤ n: the loads end at n − 1 + h < x.len()
         // (asserted by the caller), the stores inside d1h[..n] (sized,
         // borrowed by nothing else).
-        let e = unsafe { compact_body::<_, WRAP, OFFSET>(s, p, w1, w, reference, i) };
-        m = s.max(e, m);
-        fin = s.add(fin, s.sub(e, e));
+        if !unsafe { compact_body::<_, WRAP, OFFSET>(s, p, w1, w, c, i) } {
+            return false;
+        }
         i += lanes(s);
     }
-    if i < n {
-        // SAFETY: as above for the (overlapping) last vector at n − LANES.
-        let e = unsafe { compact_body::<_, WRAP, OFFSET>(s, p, w1, w, reference, last) };
-        m = s.max(e, m);
-        fin = s.add(fin, s.sub(e, e));
-    }
-    let zero = s.splat(0.0);
-    let fin = s.reduce4([fin, zero, zero, zero])[0].is_finite();
-    (f64::from(s.hmax(m)), fin)
+    // SAFETY: as above for the (overlapping) last vector at n − LANES.
+    i == n || unsafe { compact_body::<_, WRAP, OFFSET>(s, p, w1, w, c, last) }
 }
 
 /// One vector of per-sample steps at `i`.
@@ -559,31 +616,27 @@ fn differences_for<S: Simd, const WRAP: bool>(
             // The loads reach x[n − 1 + h] = x[count − 1 + 2h]: inside x.
             assert!(n + w1 <= x.len());
             p.d1h = sized(&mut b.d1h, n + TAIL_PAD).as_mut_ptr();
-            // First a compact form, bounding |D − R| on the way (unless a
+            // First a compact form, checking |D − R| on the way (unless a
             // sample already shows it will not do): R = 0 for a small D,
-            // else R = a sampled D when that is far enough from 0 for
-            // Sterbenz (module docs).
+            // else R = a sampled D, with the bound on |D − R| lowered to
+            // |R|/2.001 where that is below the compact bound (Sterbenz
+            // for `hi − R`, module docs).
             let limit = COMPACT_LIMIT_RAD / k.scale;
             let (max_abs, first) = sampled_bound(x, w1, n, k.wrap);
-            // None: the exact pairs; Some(0): the plain compact form;
-            // Some(R): the offset one.
-            let reference = if f64::from(max_abs) <= limit {
-                Some(0.0)
-            } else if f64::from(first.abs()) > 2.0 * limit
-                && f64::from(sampled_spread(x, w1, n, k.wrap, first)) <= limit
-            {
-                Some(first)
+            let offset_limit = limit.min(f64::from(first.abs()) / OFFSET_MARGIN);
+            let compact = if f64::from(max_abs) <= limit {
+                let c = Compact::new(0.0, limit);
+                b.offset = 0.0;
+                compact_pass::<S, WRAP, false>(s, p, w1, w, c, n)
+            } else if f64::from(sampled_spread(x, w1, n, k.wrap, first)) <= offset_limit {
+                let c = Compact::new(first, offset_limit);
+                b.offset = first;
+                compact_pass::<S, WRAP, true>(s, p, w1, w, c, n)
             } else {
-                None
+                false
             };
-            let (bound, finite) = match reference {
-                None => (f64::INFINITY, false),
-                Some(0.0) => compact_pass::<S, WRAP, false>(s, p, w1, w, 0.0, n),
-                Some(r) => compact_pass::<S, WRAP, true>(s, p, w1, w, r, n),
-            };
-            b.offset = reference.unwrap_or(0.0);
-            if bound * k.scale <= COMPACT_LIMIT_RAD {
-                return (true, finite);
+            if compact {
+                return (true, true);
             }
             p.d1l = sized(&mut b.d1l, n + TAIL_PAD).as_mut_ptr();
             // SAFETY: as above, and the stores inside d1l[..n] too.

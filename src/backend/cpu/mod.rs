@@ -408,42 +408,46 @@ fn tasks(jobs: &[Job<'_>]) -> Vec<Task> {
     out
 }
 
-/// Splits `revs` (indices into `plan.revolutions`) into spans of about
-/// [`SPAN_STARTS`] window starts (or 8h); returns each span's revolution range and
-/// footprint `(lo, hi)` (inclusive).
-fn spans(
+/// The span of revolutions from position `r` (before `end`) of about
+/// [`SPAN_STARTS`] window starts (or more for long revolutions, below):
+/// fills `out` with them, each computed once, and returns one past its last
+/// position and its footprint (first and last sample).
+fn next_span(
     plan: &Plan,
-    revs: Range<usize>,
-) -> impl Iterator<Item = (Range<usize>, (usize, usize))> + '_ {
+    r: usize,
+    end: usize,
+    out: &mut Vec<Revolution>,
+) -> (usize, (usize, usize)) {
     let all = &plan.revolutions;
     // At least four revolutions per span for long ones, so the h halo of
     // the difference arrays costs ≤ 1/8 of the work; sixteen while the span
     // stays within L2 (2·64 Ki f32 of samples and differences), ≤ 1/32.
     let h = plan.half.whole;
     let target = SPAN_STARTS.max(8 * h).max((32 * h).min(1 << 16));
-    let mut r = revs.start;
-    std::iter::from_fn(move || {
-        if r >= revs.end {
-            return None;
+    out.clear();
+    let head = all.get(r);
+    let first = head.start;
+    out.push(head);
+    // A linear walk: these revolutions are processed next anyway (the one
+    // that ends the span is computed twice).
+    let mut e = r + 1;
+    while e < end {
+        let v = all.get(e);
+        if v.end - first > target {
+            break;
         }
-        let first = all.get(r).start;
-        // A linear scan: these revolutions are read next anyway.
-        let mut e = r + 1;
-        while e < revs.end && all.end_of(e) - first <= target {
-            e += 1;
-        }
-        // Footprints grow with the revolution index (each starts at most one
-        // sample before its first window start and ends at most `reach`
-        // after its last), so the first and last bound the span.
-        let (lo, hi) = (all.get(r).footprint.0, all.get(e - 1).footprint.1);
-        debug_assert!(
-            all.range(r..e)
-                .all(|v| v.footprint.0 >= lo && v.footprint.1 <= hi)
-        );
-        let span = (r..e, (lo, hi));
-        r = e;
-        Some(span)
-    })
+        out.push(v);
+        e += 1;
+    }
+    // Footprints grow with the revolution index (each starts at most one
+    // sample before its first window start and ends at most `reach` after
+    // its last), so the first and last bound the span.
+    let (lo, hi) = (out[0].footprint.0, out[out.len() - 1].footprint.1);
+    debug_assert!(
+        out.iter()
+            .all(|v| v.footprint.0 >= lo && v.footprint.1 <= hi)
+    );
+    (e, (lo, hi))
 }
 
 /// Runs one task with the kernels of `s` (monomorphised per path in [`dispatch`]).
@@ -459,9 +463,10 @@ fn run_task<S: Simd>(
         Task::Single { gyro, revs } => {
             let job = &jobs[*gyro];
             let out = &mut sinks[0];
-            for (r, (lo, hi)) in spans(job.plan, revs.clone()) {
-                sc.revs.clear();
-                sc.revs.extend(job.plan.revolutions.range(r));
+            let mut r = revs.start;
+            while r < revs.end {
+                let (e, (lo, hi)) = next_span(job.plan, r, revs.end, &mut sc.revs);
+                r = e;
                 let rs = &sc.revs[..];
                 match &job.kernel {
                     Kernel::Narrow(k) => {
@@ -537,10 +542,11 @@ fn run_task<S: Simd>(
                 let Kernel::Narrow(kernel) = &job.kernel else {
                     unreachable!("groups are only made of narrow-kernel channels")
                 };
-                for (rr, (lo, hi)) in spans(job.plan, r.clone()) {
+                let mut rr = r.start;
+                while rr < r.end {
+                    let (e, (lo, hi)) = next_span(job.plan, rr, r.end, &mut sc.revs);
+                    rr = e;
                     let x = &t[k * n + lo - rows_lo..=k * n + hi - rows_lo];
-                    sc.revs.clear();
-                    sc.revs.extend(job.plan.revolutions.range(rr));
                     angle32::span(s, kernel, &job.table, x, lo, &sc.revs, &mut sc.narrow, out);
                 }
             }

@@ -50,6 +50,11 @@ pub trait Simd: Copy {
     fn max(self, a: Self::V, b: Self::V) -> Self::V;
     /// The largest lane (NaN lanes ignored).
     fn hmax(self, v: Self::V) -> f32;
+    /// Whether some lane of `v` is not `≤ hi` (the comparison is
+    /// unordered: a NaN lane counts).
+    fn any_above(self, v: Self::V, hi: Self::V) -> bool;
+    /// [`Simd::any_above`] of `(v, hi)` or of `(w, hi2)`, in one test.
+    fn any_above2(self, v: Self::V, hi: Self::V, w: Self::V, hi2: Self::V) -> bool;
     /// The lane sums of four vectors, each as f64 (the f32 lanes are added
     /// pairwise: log2(LANES) roundings, then converted exactly).
     fn reduce4(self, v: [Self::V; 4]) -> [f64; 4];
@@ -108,6 +113,14 @@ impl Simd for Scalar {
     #[inline(always)]
     fn hmax(self, v: f32) -> f32 {
         v
+    }
+    #[inline(always)]
+    fn any_above(self, v: f32, hi: f32) -> bool {
+        !(v <= hi)
+    }
+    #[inline(always)]
+    fn any_above2(self, v: f32, hi: f32, w: f32, hi2: f32) -> bool {
+        !(v <= hi) | !(w <= hi2)
     }
     #[inline(always)]
     fn and(self, a: f32, m: f32) -> f32 {
@@ -180,6 +193,14 @@ impl Simd for Portable {
     #[inline(always)]
     fn hmax(self, v: Self::V) -> f32 {
         v.iter().fold(f32::NEG_INFINITY, |m, &x| m.max(x))
+    }
+    #[inline(always)]
+    fn any_above(self, v: Self::V, hi: Self::V) -> bool {
+        v.iter().zip(&hi).fold(false, |any, (x, h)| any | !(x <= h))
+    }
+    #[inline(always)]
+    fn any_above2(self, v: Self::V, hi: Self::V, w: Self::V, hi2: Self::V) -> bool {
+        self.any_above(v, hi) | self.any_above(w, hi2)
     }
     #[inline(always)]
     fn reduce4(self, v: [Self::V; 4]) -> [f64; 4] {
@@ -287,6 +308,22 @@ mod x86 {
             a.iter().fold(f32::NEG_INFINITY, |m, &x| m.max(x))
         }
         #[inline(always)]
+        fn any_above(self, v: __m256, hi: __m256) -> bool {
+            // SAFETY: AVX detected (token). NLE_UQ: not ≤, true for NaN.
+            unsafe { _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_NLE_UQ>(v, hi)) != 0 }
+        }
+        #[inline(always)]
+        fn any_above2(self, v: __m256, hi: __m256, w: __m256, hi2: __m256) -> bool {
+            // SAFETY: AVX detected (token); as `any_above`, both masks or-ed.
+            unsafe {
+                let m = _mm256_or_ps(
+                    _mm256_cmp_ps::<_CMP_NLE_UQ>(v, hi),
+                    _mm256_cmp_ps::<_CMP_NLE_UQ>(w, hi2),
+                );
+                _mm256_movemask_ps(m) != 0
+            }
+        }
+        #[inline(always)]
         fn reduce4(self, v: [__m256; 4]) -> [f64; 4] {
             // SAFETY: AVX detected (token); pure register arithmetic and one
             // store into a local array of exactly 4 f64.
@@ -382,6 +419,20 @@ mod x86 {
             // SAFETY: AVX-512F detected (token); `a` holds 16 writable f32.
             unsafe { _mm512_storeu_ps(a.as_mut_ptr(), v) };
             a.iter().fold(f32::NEG_INFINITY, |m, &x| m.max(x))
+        }
+        #[inline(always)]
+        fn any_above(self, v: __m512, hi: __m512) -> bool {
+            // SAFETY: AVX-512F detected (token). NLE_UQ: not ≤, true for NaN.
+            unsafe { _mm512_cmp_ps_mask::<_CMP_NLE_UQ>(v, hi) != 0 }
+        }
+        #[inline(always)]
+        fn any_above2(self, v: __m512, hi: __m512, w: __m512, hi2: __m512) -> bool {
+            // SAFETY: AVX-512F detected (token); as `any_above`, both masks or-ed.
+            unsafe {
+                (_mm512_cmp_ps_mask::<_CMP_NLE_UQ>(v, hi)
+                    | _mm512_cmp_ps_mask::<_CMP_NLE_UQ>(w, hi2))
+                    != 0
+            }
         }
         #[inline(always)]
         fn and(self, a: __m512, m: __m512) -> __m512 {
