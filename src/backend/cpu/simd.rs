@@ -60,6 +60,15 @@ pub trait Simd: Copy {
     fn reduce4(self, v: [Self::V; 4]) -> [f64; 4];
 }
 
+/// Whether `v` is not `≤ hi`: greater, or either is NaN (unordered).
+#[inline(always)]
+fn above(v: f32, hi: f32) -> bool {
+    !matches!(
+        v.partial_cmp(&hi),
+        Some(std::cmp::Ordering::Less | std::cmp::Ordering::Equal)
+    )
+}
+
 /// One lane: the tails of every kernel, and the reference for the others.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Scalar;
@@ -116,11 +125,11 @@ impl Simd for Scalar {
     }
     #[inline(always)]
     fn any_above(self, v: f32, hi: f32) -> bool {
-        !(v <= hi)
+        above(v, hi)
     }
     #[inline(always)]
     fn any_above2(self, v: f32, hi: f32, w: f32, hi2: f32) -> bool {
-        !(v <= hi) | !(w <= hi2)
+        above(v, hi) | above(w, hi2)
     }
     #[inline(always)]
     fn and(self, a: f32, m: f32) -> f32 {
@@ -196,7 +205,9 @@ impl Simd for Portable {
     }
     #[inline(always)]
     fn any_above(self, v: Self::V, hi: Self::V) -> bool {
-        v.iter().zip(&hi).fold(false, |any, (x, h)| any | !(x <= h))
+        v.iter()
+            .zip(&hi)
+            .fold(false, |any, (&x, &h)| any | above(x, h))
     }
     #[inline(always)]
     fn any_above2(self, v: Self::V, hi: Self::V, w: Self::V, hi2: Self::V) -> bool {
