@@ -52,6 +52,8 @@ pub struct BenchOptions {
     pub backends: Vec<BackendKind>,
     /// Also run `benches/numpy_peer.py` on the same file.
     pub vs_numpy: bool,
+    /// Also time `spinoff process --backend cpu` end to end.
+    pub end_to_end: bool,
     /// Print JSON instead of the table (the caller prints; recorded here for it).
     pub json: bool,
     /// Where generated recordings and scratch outputs go.
@@ -70,6 +72,7 @@ impl Default for BenchOptions {
             runs: 5,
             backends: default_backends(),
             vs_numpy: false,
+            end_to_end: true,
             json: false,
             work_dir: std::env::temp_dir().join("spinoff-bench"),
         }
@@ -335,8 +338,8 @@ pub fn run_bench(opts: &BenchOptions) -> Result<BenchReport> {
         .map(|t| t.seconds.median);
 
     let end_to_end = match cpu_kernel_s {
-        Some(k) => Some(end_to_end(&manifest_path, &opts.work_dir, runs, k)?),
-        None => None,
+        Some(k) if opts.end_to_end => Some(end_to_end(&manifest_path, &opts.work_dir, runs, k)?),
+        _ => None,
     };
     let numpy = if opts.vs_numpy {
         Some(numpy_peer(

@@ -115,6 +115,9 @@ struct BenchArgs {
     /// Also run benches/numpy_peer.py on the same file and print the ratio.
     #[arg(long)]
     vs_numpy: bool,
+    /// Skip the end-to-end `spinoff process` timing (kernels only).
+    #[arg(long)]
+    no_end_to_end: bool,
     /// Print JSON instead of the table.
     #[arg(long)]
     json: bool,
@@ -198,6 +201,7 @@ fn bench(b: BenchArgs) -> Result<()> {
             b.backends
         },
         vs_numpy: b.vs_numpy,
+        end_to_end: !b.no_end_to_end,
         json: b.json,
         work_dir: b.work_dir.unwrap_or(defaults.work_dir),
     };
