@@ -264,6 +264,22 @@ fn step<S: Simd, const WRAP: bool>(s: S, a: S::V, b: S::V, w: Wrap32) -> S::V {
     s.add(hi, lo)
 }
 
+/// Samples ahead of the compact pass's leading load that it prefetches.
+const PREFETCH_AHEAD: usize = 512;
+
+/// Asks for the cache line at `p` (a hint: `p` need not be valid).
+#[inline(always)]
+fn prefetch(p: *const f32) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: a prefetch never faults and changes nothing the program can
+    // observe; SSE is part of the x86-64 baseline.
+    unsafe {
+        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(p.cast::<i8>())
+    };
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = p;
+}
+
 /// Lanes of the token `_s`.
 #[inline(always)]
 pub fn lanes<S: Simd>(_s: S) -> usize {
@@ -457,40 +473,17 @@ unsafe fn compact_body<S: Simd, const WRAP: bool, const OFFSET: bool>(
     }
 }
 
-/// `wrap(x[i + w1] − x[i])` in f32 (for the sampled estimates only).
-fn sampled_d(x: &[f32], w1: usize, i: usize, wrap: Option<Wrap32>) -> f32 {
-    let d = x[i + w1] - x[i];
+/// `wrap(x[i + w1] − x[i])` in f32: the offset form's reference candidate
+/// (any D of the span will do; how well it is computed only decides which
+/// form the span tries, never a result).
+fn first_d(x: &[f32], w1: usize, wrap: Option<Wrap32>) -> f32 {
+    let d = x[w1] - x[0];
     match wrap {
         // Rounded with the magic constant (`f32::round` is a libm call on
-        // the x86-64 baseline); a wrong k for absurd samples only
-        // misguides this estimate, never a result.
+        // the x86-64 baseline).
         Some(w) => d + w.neg_hi * ((d * w.inv + ROUND_MAGIC) - ROUND_MAGIC),
         None => d,
     }
-}
-
-/// Window starts between the samples of [`sampled_bound`]: about 8 per
-/// span, at least 257 apart.
-fn sample_step(n: usize) -> usize {
-    (n / 8).max(257)
-}
-
-/// A quick estimate of max |D| (stored unit) from about 8 window starts,
-/// to skip the compact pass where it would fail anyway; and D at window
-/// start 0 (the offset form's reference candidate).
-fn sampled_bound(x: &[f32], w1: usize, n: usize, wrap: Option<Wrap32>) -> (f32, f32) {
-    (
-        sampled_spread(x, w1, n, wrap, 0.0),
-        sampled_d(x, w1, 0, wrap),
-    )
-}
-
-/// The same estimate of max |D − reference|.
-fn sampled_spread(x: &[f32], w1: usize, n: usize, wrap: Option<Wrap32>, reference: f32) -> f32 {
-    (0..n)
-        .step_by(sample_step(n))
-        .map(|i| (sampled_d(x, w1, i, wrap) - reference).abs())
-        .fold(0.0f32, f32::max)
 }
 
 /// The compact pass over `n` window starts: stores `D − R` in `p.d1h[..n]`
@@ -517,6 +510,7 @@ fn compact_pass<S: Simd, const WRAP: bool, const OFFSET: bool>(
     let last = n - lanes(s);
     let mut i = 0;
     while i <= last {
+        prefetch(p.x.wrapping_add(i + w1 + PREFETCH_AHEAD));
         // SAFETY: i + LANES ≤ n: the loads end at n − 1 + h < x.len()
         // (asserted by the caller), the stores inside d1h[..n] (sized,
         // borrowed by nothing else).
@@ -616,24 +610,21 @@ fn differences_for<S: Simd, const WRAP: bool>(
             // The loads reach x[n − 1 + h] = x[count − 1 + 2h]: inside x.
             assert!(n + w1 <= x.len());
             p.d1h = sized(&mut b.d1h, n + TAIL_PAD).as_mut_ptr();
-            // First a compact form, checking |D − R| on the way (unless a
-            // sample already shows it will not do): R = 0 for a small D,
-            // else R = a sampled D, with the bound on |D − R| lowered to
-            // |R|/2.001 where that is below the compact bound (Sterbenz
-            // for `hi − R`, module docs).
+            // First a compact form, checking |D − R| on the way and giving
+            // up at the first vector outside: R = 0 for a small D, else
+            // R = the span's first D, with the bound on |D − R| lowered to
+            // |R|/2.001 where that is below the compact bound (Sterbenz for
+            // `hi − R`, module docs). The choice depends on the span's data
+            // alone, so results do not depend on how work is split.
             let limit = COMPACT_LIMIT_RAD / k.scale;
-            let (max_abs, first) = sampled_bound(x, w1, n, k.wrap);
-            let offset_limit = limit.min(f64::from(first.abs()) / OFFSET_MARGIN);
-            let compact = if f64::from(max_abs) <= limit {
-                let c = Compact::new(0.0, limit);
+            let first = first_d(x, w1, k.wrap);
+            let compact = if f64::from(first.abs()) <= 0.5 * limit {
                 b.offset = 0.0;
-                compact_pass::<S, WRAP, false>(s, p, w1, w, c, n)
-            } else if f64::from(sampled_spread(x, w1, n, k.wrap, first)) <= offset_limit {
-                let c = Compact::new(first, offset_limit);
-                b.offset = first;
-                compact_pass::<S, WRAP, true>(s, p, w1, w, c, n)
+                compact_pass::<S, WRAP, false>(s, p, w1, w, Compact::new(0.0, limit), n)
             } else {
-                false
+                let offset_limit = limit.min(f64::from(first.abs()) / OFFSET_MARGIN);
+                b.offset = first;
+                compact_pass::<S, WRAP, true>(s, p, w1, w, Compact::new(first, offset_limit), n)
             };
             if compact {
                 return (true, true);
