@@ -62,7 +62,7 @@ pub const SPAN_STARTS: usize = 4096;
 /// Gyros transposed together for sample-major f32 input.
 pub const GROUP: usize = 16;
 /// Rows per block of the sample-major transpose.
-const TRANSPOSE_ROWS: usize = 256;
+const TRANSPOSE_ROWS: usize = 128;
 /// Rows per sample-major segment (plus the halo).
 pub const SEGMENT_ROWS: usize = 8192;
 
@@ -520,9 +520,11 @@ fn run_task<S: Simd>(
             let stride = first.stride;
             let t = sized(&mut sc.transposed, n * width);
             // Blocked transpose: blocks of TRANSPOSE_ROWS rows (their `width`
-            // gyros are one 64-byte line per row, 16 KiB per block: L1) are
+            // gyros are one 64-byte line per row, 8 KiB per block: L1) are
             // read once from memory, then copied out column by column into
-            // `width` sequential streams.
+            // `width` sequential streams. (Rows a power-of-two stride apart
+            // share few cache sets: 128 rows measured 10–15 % faster than 256,
+            // whose lines no longer all stayed in L1 between columns.)
             let src = &all[first.offset + rows_lo * stride..];
             let mut r0 = 0;
             while r0 < n {
