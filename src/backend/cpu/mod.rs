@@ -530,9 +530,29 @@ fn run_task<S: Simd>(
             while r0 < n {
                 let rows = TRANSPOSE_ROWS.min(n - r0);
                 let block = &src[r0 * stride..(r0 + rows - 1) * stride + width];
+                // Whole LANES × LANES tiles in registers, the edges one by one.
+                let l = angle32::lanes(s);
+                let (tile_cols, tile_rows) = (width / l * l, rows / l * l);
+                for k in (0..tile_cols).step_by(l) {
+                    for r in (0..tile_rows).step_by(l) {
+                        // SAFETY: the tile's rows are block[(r + i)·stride + k ..
+                        // + l] for i < l, inside `block` (r + l ≤ rows, k + l ≤
+                        // width); its columns go to t[(k + j)·n + r0 + r .. + l],
+                        // inside `t` (r0 + r + l ≤ n), which nothing else borrows.
+                        unsafe {
+                            s.transpose_tile(
+                                block.as_ptr().add(r * stride + k),
+                                stride,
+                                t.as_mut_ptr().add(k * n + r0 + r),
+                                n,
+                            )
+                        };
+                    }
+                }
                 for k in 0..width {
+                    let rows_done = if k < tile_cols { tile_rows } else { 0 };
                     let column = &mut t[k * n + r0..k * n + r0 + rows];
-                    for (r, v) in column.iter_mut().enumerate() {
+                    for (r, v) in column.iter_mut().enumerate().skip(rows_done) {
                         *v = block[r * stride + k];
                     }
                 }

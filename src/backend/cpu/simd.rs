@@ -58,6 +58,40 @@ pub trait Simd: Copy {
     /// The lane sums of four vectors, each as f64 (the f32 lanes are added
     /// pairwise: log2(LANES) roundings, then converted exactly).
     fn reduce4(self, v: [Self::V; 4]) -> [f64; 4];
+    /// Copies the `LANES × LANES` tile whose row `r` is `src + r·stride ..
+    /// + LANES` to `dst`, transposed: column `c` of the tile becomes
+    /// `dst + c·dst_stride .. + LANES`.
+    ///
+    /// # Safety
+    /// Every row of the tile readable, every destination run writable and
+    /// borrowed by nothing else, the two disjoint.
+    unsafe fn transpose_tile(
+        self,
+        src: *const f32,
+        stride: usize,
+        dst: *mut f32,
+        dst_stride: usize,
+    );
+}
+
+/// [`Simd::transpose_tile`] one value at a time.
+///
+/// # Safety
+/// As [`Simd::transpose_tile`] for a `lanes × lanes` tile.
+#[inline(always)]
+unsafe fn transpose_tile_scalar(
+    lanes: usize,
+    src: *const f32,
+    stride: usize,
+    dst: *mut f32,
+    dst_stride: usize,
+) {
+    for r in 0..lanes {
+        for c in 0..lanes {
+            // SAFETY: inside the tile and its destination (the caller's contract).
+            unsafe { *dst.add(c * dst_stride + r) = *src.add(r * stride + c) };
+        }
+    }
 }
 
 /// Whether `v` is not `≤ hi`: greater, or either is NaN (unordered).
@@ -138,6 +172,17 @@ impl Simd for Scalar {
     #[inline(always)]
     fn reduce4(self, v: [f32; 4]) -> [f64; 4] {
         v.map(f64::from)
+    }
+    #[inline(always)]
+    unsafe fn transpose_tile(
+        self,
+        src: *const f32,
+        stride: usize,
+        dst: *mut f32,
+        dst_stride: usize,
+    ) {
+        // SAFETY: forwarded from the caller's contract.
+        unsafe { transpose_tile_scalar(1, src, stride, dst, dst_stride) }
     }
 }
 
@@ -225,6 +270,17 @@ impl Simd for Portable {
             }
             f64::from(x[0])
         })
+    }
+    #[inline(always)]
+    unsafe fn transpose_tile(
+        self,
+        src: *const f32,
+        stride: usize,
+        dst: *mut f32,
+        dst_stride: usize,
+    ) {
+        // SAFETY: forwarded from the caller's contract.
+        unsafe { transpose_tile_scalar(PL, src, stride, dst, dst_stride) }
     }
 }
 
@@ -353,6 +409,47 @@ mod x86 {
                 out
             }
         }
+        #[inline(always)]
+        unsafe fn transpose_tile(
+            self,
+            src: *const f32,
+            stride: usize,
+            dst: *mut f32,
+            dst_stride: usize,
+        ) {
+            // SAFETY: AVX detected (token); 8 rows of 8 readable f32 and 8
+            // writable runs of 8 (the caller's contract); unaligned access.
+            unsafe {
+                let r: [__m256; 8] = std::array::from_fn(|i| _mm256_loadu_ps(src.add(i * stride)));
+                // Pairs of rows interleaved, then pairs of pairs, then halves.
+                let t = [
+                    _mm256_unpacklo_ps(r[0], r[1]),
+                    _mm256_unpackhi_ps(r[0], r[1]),
+                    _mm256_unpacklo_ps(r[2], r[3]),
+                    _mm256_unpackhi_ps(r[2], r[3]),
+                    _mm256_unpacklo_ps(r[4], r[5]),
+                    _mm256_unpackhi_ps(r[4], r[5]),
+                    _mm256_unpacklo_ps(r[6], r[7]),
+                    _mm256_unpackhi_ps(r[6], r[7]),
+                ];
+                let u = [
+                    _mm256_shuffle_ps::<0x44>(t[0], t[2]),
+                    _mm256_shuffle_ps::<0xEE>(t[0], t[2]),
+                    _mm256_shuffle_ps::<0x44>(t[1], t[3]),
+                    _mm256_shuffle_ps::<0xEE>(t[1], t[3]),
+                    _mm256_shuffle_ps::<0x44>(t[4], t[6]),
+                    _mm256_shuffle_ps::<0xEE>(t[4], t[6]),
+                    _mm256_shuffle_ps::<0x44>(t[5], t[7]),
+                    _mm256_shuffle_ps::<0xEE>(t[5], t[7]),
+                ];
+                for c in 0..4 {
+                    let lo = _mm256_permute2f128_ps::<0x20>(u[c], u[c + 4]);
+                    let hi = _mm256_permute2f128_ps::<0x31>(u[c], u[c + 4]);
+                    _mm256_storeu_ps(dst.add(c * dst_stride), lo);
+                    _mm256_storeu_ps(dst.add((c + 4) * dst_stride), hi);
+                }
+            }
+        }
     }
 
     /// AVX-512F, 16 lanes of `__m512`. Made only by [`Avx512::new`].
@@ -468,6 +565,82 @@ mod x86 {
                 };
                 let avx2 = Avx2(());
                 avx2.reduce4([fold(v[0]), fold(v[1]), fold(v[2]), fold(v[3])])
+            }
+        }
+        #[inline(always)]
+        unsafe fn transpose_tile(
+            self,
+            src: *const f32,
+            stride: usize,
+            dst: *mut f32,
+            dst_stride: usize,
+        ) {
+            let avx2 = Avx2(());
+            // SAFETY: AVX2 detected (the token's contract); the four 8 × 8
+            // quarters lie inside the 16 × 16 tile and its destination.
+            unsafe {
+                for (r, c) in [(0, 0), (0, 8), (8, 0), (8, 8)] {
+                    avx2.transpose_tile(
+                        src.add(r * stride + c),
+                        stride,
+                        dst.add(c * dst_stride + r),
+                        dst_stride,
+                    );
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `transpose_tile` of token `s` puts source row r, column c at
+    /// destination column c, row r, for a tile inside larger strided arrays
+    /// (distinct values: any misplaced one shows), and writes nothing else.
+    fn check_transpose<S: Simd>(s: S) {
+        let l = S::LANES;
+        let (stride, dst_stride) = (l + 5, l + 3);
+        let src: Vec<f32> = (0..(l + 2) * stride).map(|i| i as f32).collect();
+        let mut dst = vec![-1.0f32; (l + 2) * dst_stride];
+        let (r0, c0) = (1, 2);
+        // SAFETY: the tile's l rows of l values start at (r0 + r)·stride + c0
+        // and end inside `src`; the l destination runs start at
+        // (1 + c)·dst_stride + 1 and end inside `dst`.
+        unsafe {
+            s.transpose_tile(
+                src.as_ptr().add(r0 * stride + c0),
+                stride,
+                dst.as_mut_ptr().add(dst_stride + 1),
+                dst_stride,
+            )
+        };
+        for (i, &v) in dst.iter().enumerate() {
+            let (c, r) = (i / dst_stride, i % dst_stride);
+            let inside = (1..=l).contains(&c) && (1..=l).contains(&r);
+            let want = if inside {
+                src[(r0 + r - 1) * stride + c0 + c - 1]
+            } else {
+                -1.0
+            };
+            assert_eq!(v, want, "{} lanes: destination column {c}, row {r}", l);
+        }
+    }
+
+    #[test]
+    fn transpose_tile_on_every_available_path() {
+        check_transpose(Scalar);
+        check_transpose(Portable);
+        #[cfg(target_arch = "x86_64")]
+        {
+            match Avx2::new() {
+                Some(t) => check_transpose(t),
+                None => eprintln!("skipped: no AVX2 + FMA on this CPU"),
+            }
+            match Avx512::new() {
+                Some(t) => check_transpose(t),
+                None => eprintln!("skipped: no AVX-512F on this CPU"),
             }
         }
     }
