@@ -64,14 +64,19 @@ pub trait Simd: Copy {
     ///
     /// # Safety
     /// Every row of the tile readable, every destination run writable and
-    /// borrowed by nothing else, the two disjoint.
+    /// borrowed by nothing else, the two disjoint. (One value at a time
+    /// unless the instruction set does better.)
+    #[inline(always)]
     unsafe fn transpose_tile(
         self,
         src: *const f32,
         stride: usize,
         dst: *mut f32,
         dst_stride: usize,
-    );
+    ) {
+        // SAFETY: forwarded from the caller's contract.
+        unsafe { transpose_tile_scalar(Self::LANES, src, stride, dst, dst_stride) }
+    }
 }
 
 /// [`Simd::transpose_tile`] one value at a time.
@@ -173,17 +178,6 @@ impl Simd for Scalar {
     fn reduce4(self, v: [f32; 4]) -> [f64; 4] {
         v.map(f64::from)
     }
-    #[inline(always)]
-    unsafe fn transpose_tile(
-        self,
-        src: *const f32,
-        stride: usize,
-        dst: *mut f32,
-        dst_stride: usize,
-    ) {
-        // SAFETY: forwarded from the caller's contract.
-        unsafe { transpose_tile_scalar(1, src, stride, dst, dst_stride) }
-    }
 }
 
 /// Eight lanes in plain arrays: the portable fallback, vectorised by the
@@ -270,17 +264,6 @@ impl Simd for Portable {
             }
             f64::from(x[0])
         })
-    }
-    #[inline(always)]
-    unsafe fn transpose_tile(
-        self,
-        src: *const f32,
-        stride: usize,
-        dst: *mut f32,
-        dst_stride: usize,
-    ) {
-        // SAFETY: forwarded from the caller's contract.
-        unsafe { transpose_tile_scalar(PL, src, stride, dst, dst_stride) }
     }
 }
 
