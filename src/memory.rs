@@ -95,6 +95,54 @@ fn advise_huge(ptr: *const u8, bytes: usize) {
 #[cfg(not(target_os = "linux"))]
 fn advise_huge(_ptr: *const u8, _bytes: usize) {}
 
+/// Maps the pages of `data` (a mapped recording) into this process ahead
+/// of reading them, on every core: a cached 1 GiB file otherwise costs
+/// ~20 k page faults (one per fault-around window) inside the kernel, about
+/// a third of its time at h = 1000. Advice only (Linux ≥ 5.14,
+/// `MADV_POPULATE_READ`; elsewhere, or when refused, nothing happens), and
+/// skipped for data larger than half the machine's memory, where reading
+/// it all ahead would evict the first pages before they are used.
+pub fn populate_read(data: &[u8]) {
+    #[cfg(target_os = "linux")]
+    {
+        use rayon::prelude::*;
+        // SAFETY: sysconf only reads system constants.
+        let (page, pages) = unsafe {
+            (
+                libc::sysconf(libc::_SC_PAGESIZE),
+                libc::sysconf(libc::_SC_PHYS_PAGES),
+            )
+        };
+        let (Ok(page), Ok(pages)) = (usize::try_from(page), usize::try_from(pages)) else {
+            return;
+        };
+        if page == 0 || data.len() > page.saturating_mul(pages) / 2 {
+            return;
+        }
+        const CHUNK: usize = 32 << 20;
+        // The whole pages inside `data`.
+        let start = (data.as_ptr() as usize).next_multiple_of(page);
+        let end = (data.as_ptr() as usize + data.len()) / page * page;
+        if end <= start {
+            return;
+        }
+        (start..end).step_by(CHUNK).par_bridge().for_each(|a| {
+            let len = CHUNK.min(end - a);
+            // SAFETY: [a, a + len) is whole pages inside `data`, which is
+            // borrowed (so mapped) for the whole call; MADV_POPULATE_READ
+            // only faults pages in for reading, as reading them would, and
+            // never changes their contents (past the end of a truncated
+            // file it fails with EFAULT instead of raising SIGBUS). The
+            // result is ignored: advice.
+            unsafe {
+                libc::madvise(a as *mut libc::c_void, len, libc::MADV_POPULATE_READ);
+            }
+        });
+    }
+    #[cfg(not(target_os = "linux"))]
+    let _ = data;
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -107,6 +155,15 @@ mod tests {
             v.extend((0..n as u64).map(|i| i * 3));
             assert!(v.iter().enumerate().all(|(i, &x)| x == i as u64 * 3));
         }
+    }
+
+    #[test]
+    fn populating_changes_no_byte() {
+        let data: Vec<u8> = (0..(3usize << 20) + 17).map(|i| (i % 251) as u8).collect();
+        populate_read(&data);
+        populate_read(&data[5..]);
+        populate_read(&[]);
+        assert!(data.iter().enumerate().all(|(i, &x)| x == (i % 251) as u8));
     }
 
     #[test]

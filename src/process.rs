@@ -164,6 +164,7 @@ pub fn process(
         .map(|g| recording.channel(g))
         .collect::<Result<Vec<_>>>()?;
     let backend = engine.backend();
+    crate::memory::populate_read(recording.npy.data_bytes());
     let kernel = Instant::now();
     let site = m.site.as_ref();
     let (mut rows, per_gyro) = backend.all_revolution_rows(&channels, &plans, site, progress)?;
