@@ -56,9 +56,11 @@ pub struct Summary {
     pub bytes_processed: u64,
     /// Wall time of the backend's statistics and their solve into rows
     /// ([`crate::backend::Backend::all_revolution_rows`]; the cpu backend
-    /// solves each revolution as it is made), s.
+    /// solves each revolution as it is made), s. Mapping the recording's
+    /// pages in ([`crate::memory::populate_read`]) comes before it.
     pub kernel_s: f64,
-    /// Wall time of the whole processing (plan, kernel, solve), s.
+    /// Wall time of the whole processing (plan, mapping in, kernel, solve,
+    /// summaries), s.
     pub wall_s: f64,
     /// `bytes_processed / kernel_s`, GB/s.
     pub kernel_gb_per_s: f64,

@@ -21,7 +21,8 @@
 //! 2h halo: the stencil's scratch stays in L1/L2 and the data is read from
 //! memory once. Sample-major f32 input is handled in groups of up to
 //! [`GROUP`] gyros (one 64-byte line per row) by a blocked transpose of a
-//! time segment into per-gyro scratch, then the same kernel. Memory: the
+//! time segment into per-gyro scratch (whole LANES × LANES tiles through
+//! registers, [`simd::Simd::transpose_tile`]), then the same kernel. Memory: the
 //! scratch per worker is bounded by the span and segment sizes, independent
 //! of the recording's length; the output is the only thing that grows.
 
