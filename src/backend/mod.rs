@@ -1,7 +1,7 @@
 //! The backends behind one interface, chosen once at start-up.
 //!
 //! A backend turns one gyro's channel and plan into a [`RevStats`] per
-//! revolution of the plan, in the plan's order. The f64 [`reference`] is the
+//! revolution of the plan, in the plan's order. The f64 [`reference`](mod@reference) is the
 //! oracle; fast paths are tested against it.
 
 pub mod cpu;

@@ -36,7 +36,7 @@
 //! # Inputs on the device, and why they are exact
 //! WGSL has no f64, so no global f32 angle is ever formed.
 //! - `<f4`, `<i4`, `<i2` **angle** samples go up as stored (`<i2` two per
-//!   word). The shader forms each first difference θ[a] − θ[b] as an
+//!   word). The shader forms each first difference `θ[a] − θ[b]` as an
 //!   unevaluated sum hi + lo that is exact: TwoSum for f32; a wrapping i32
 //!   difference split at bit 8 for integers. Wrapped input is unwrapped
 //!   exactly as the reference does, with integer wrap counts

@@ -20,7 +20,7 @@
 //!   of the signal itself.
 //! - Fractional lags: `θ(j+u) − θ(j) = −w₀·d[j−1] + (w₂+w₃)·d[j] + w₃·d[j+1]`
 //!   with the per-sample steps `d[k] = wrap(θ[k+1] − θ[k])` (the reference's
-//!   cubic Lagrange form, written on differences from the base θ[j]); each
+//!   cubic Lagrange form, written on differences from the base `θ[j]`); each
 //!   step is the exact wrapped pair rounded once, and the terms are added to
 //!   `lo` in f32: error ≲ 2·2⁻²⁴ of one sample step (10⁻⁹ rad at 0.1 rad
 //!   per sample).
@@ -852,7 +852,7 @@ fn revolution_sums_for<S: Simd, const COMPACT: bool>(
 
 #[allow(clippy::too_many_arguments)]
 /// The statistics of `revs`, whose footprints all lie in `x`
-/// (`x[0]` is channel sample `base`). Appends one [`RevStats`] per revolution.
+/// (`x[0]` is channel sample `base`). Appends one [`RevStats`](crate::stats::RevStats) per revolution.
 #[inline(always)]
 pub fn span<S: Simd>(
     s: S,

@@ -130,7 +130,7 @@ fn wrap(v: f64, period: Option<f64>) -> f64 {
 }
 
 /// The statistics of `revs`, whose footprints all lie in samples
-/// `base..base + len` of `channel`. Appends one [`RevStats`] per revolution.
+/// `base..base + len` of `channel`. Appends one [`RevStats`](crate::stats::RevStats) per revolution.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 pub fn span(
