@@ -75,8 +75,9 @@ pub const BLOCK: usize = 64;
 /// the exact pairs.
 pub const COMPACT_LIMIT_RAD: f64 = 1e-9 * 16_777_216.0;
 
-/// The offset form needs `|R| > 2·limit` (Sterbenz for `hi − R`): this
-/// much, so that the roundings of the tested values cannot tip it.
+/// The offset form bounds |D − R| by |R|/2 (Sterbenz for `hi − R`) and its
+/// fast path wants samples 2·(|R| + bound) from 0: this factor instead of 2,
+/// so that the roundings of the tested values cannot tip either.
 const OFFSET_MARGIN: f64 = 2.001;
 
 /// Readable (never written, possibly stale) entries after the difference
@@ -204,8 +205,6 @@ pub struct Buffers {
     d2h: Vec<f32>,
     d2l: Vec<f32>,
     steps: Vec<f32>,
-    /// The reference R of the last span's compact form (0 for the plain one).
-    offset: f32,
 }
 
 impl Buffers {
@@ -338,9 +337,9 @@ pub fn all_finite<S: Simd>(s: S, x: &[f32]) -> bool {
 /// Stage 1: the exact differences for the `count` window starts `0..count`
 /// of `x` (x[0] is the first sample of the span's footprint).
 ///
-/// Returns whether the compact form was used (see [`COMPACT_LIMIT_RAD`]),
-/// and `true` if the pass proved every sample finite (see [`compact_pass`]:
-/// the compact form is only used when it did).
+/// Returns the compact form's reference R (0 for the plain form) when the
+/// compact form was used (see [`COMPACT_LIMIT_RAD`]), which also proves
+/// every sample finite ([`compact_pass`]); `None` for the exact pairs.
 #[inline(always)]
 fn differences<S: Simd>(
     s: S,
@@ -348,7 +347,7 @@ fn differences<S: Simd>(
     x: &[f32],
     count: usize,
     b: &mut Buffers,
-) -> (bool, bool) {
+) -> Option<f32> {
     match k.wrap {
         Some(_) => differences_for::<S, true>(s, k, x, count, b),
         None => differences_for::<S, false>(s, k, x, count, b),
@@ -588,7 +587,7 @@ fn differences_for<S: Simd, const WRAP: bool>(
     x: &[f32],
     count: usize,
     b: &mut Buffers,
-) -> (bool, bool) {
+) -> Option<f32> {
     let (w1, w2) = (k.w1, k.w2);
     let w = k.wrap.unwrap_or(Wrap32 {
         inv: 0.0,
@@ -618,16 +617,15 @@ fn differences_for<S: Simd, const WRAP: bool>(
             // alone, so results do not depend on how work is split.
             let limit = COMPACT_LIMIT_RAD / k.scale;
             let first = first_d(x, w1, k.wrap);
-            let compact = if f64::from(first.abs()) <= 0.5 * limit {
-                b.offset = 0.0;
-                compact_pass::<S, WRAP, false>(s, p, w1, w, Compact::new(0.0, limit), n)
+            let (reference, compact) = if f64::from(first.abs()) <= 0.5 * limit {
+                let c = Compact::new(0.0, limit);
+                (0.0, compact_pass::<S, WRAP, false>(s, p, w1, w, c, n))
             } else {
-                let offset_limit = limit.min(f64::from(first.abs()) / OFFSET_MARGIN);
-                b.offset = first;
-                compact_pass::<S, WRAP, true>(s, p, w1, w, Compact::new(first, offset_limit), n)
+                let c = Compact::new(first, limit.min(f64::from(first.abs()) / OFFSET_MARGIN));
+                (first, compact_pass::<S, WRAP, true>(s, p, w1, w, c, n))
             };
             if compact {
-                return (true, true);
+                return Some(reference);
             }
             p.d1l = sized(&mut b.d1l, n + TAIL_PAD).as_mut_ptr();
             // SAFETY: as above, and the stores inside d1l[..n] too.
@@ -667,7 +665,7 @@ fn differences_for<S: Simd, const WRAP: bool>(
             }
         }
     }
-    (false, false)
+    None
 }
 
 /// The four difference arrays of a span, viewed from one revolution's first window start.
@@ -865,14 +863,12 @@ pub fn span<S: Simd>(
     out: &mut Sink<'_>,
 ) {
     let count = x.len() - k.reach;
-    let (compact, proved_finite) = differences(s, k, x, count, b);
+    let reference = differences(s, k, x, count, b);
+    let compact = reference.is_some();
     // The compact form's reference R, returned to the rate sum: 2R per start.
-    let twice_offset = if compact {
-        2.0 * f64::from(b.offset)
-    } else {
-        0.0
-    };
-    let finite = proved_finite || all_finite(s, x);
+    let twice_offset = 2.0 * f64::from(reference.unwrap_or(0.0));
+    // The compact pass proved the samples finite.
+    let finite = compact || all_finite(s, x);
     let view = View::new(k, b, compact);
     let mut rotation = Rotation::default();
     for rev in revs {

@@ -202,6 +202,26 @@ fn task_slots<'a, T>(
         .collect()
 }
 
+/// The empty sinks of every task, in task order ([`task_slots`]), each
+/// gyro's slots wrapped by `slots(gyro, slots)`.
+fn task_sinks<'a, T>(
+    per_gyro: Vec<&'a mut [MaybeUninit<T>]>,
+    tasks: &[Task],
+    slots: impl Fn(usize, &'a mut [MaybeUninit<T>]) -> Slots<'a>,
+) -> Vec<Vec<Sink<'a>>> {
+    task_slots(per_gyro, tasks)
+        .into_iter()
+        .map(|t| {
+            t.into_iter()
+                .map(|(g, s)| Sink {
+                    slots: slots(g, s),
+                    filled: 0,
+                })
+                .collect()
+        })
+        .collect()
+}
+
 /// Per gyro, vectors with room for every revolution's statistics.
 struct Outputs {
     vecs: Vec<Vec<RevStats>>,
@@ -225,17 +245,7 @@ impl Outputs {
             .zip(jobs)
             .map(|(v, j)| &mut v.spare_capacity_mut()[..j.plan.revolutions.len()])
             .collect();
-        task_slots(per_gyro, tasks)
-            .into_iter()
-            .map(|t| {
-                t.into_iter()
-                    .map(|(_, s)| Sink {
-                        slots: Slots::Stats(s),
-                        filled: 0,
-                    })
-                    .collect()
-            })
-            .collect()
+        task_sinks(per_gyro, tasks, |_, s| Slots::Stats(s))
     }
 
     /// The vectors, once every sink is full.
@@ -624,17 +634,7 @@ impl Backend for CpuBackend {
             .map(|(g, p)| RowMaker::new(g as u32, p, site))
             .collect();
         let mut table = GyroMajor::new(plans.iter().map(|p| p.revolutions.len()));
-        let sinks = task_slots(table.slots(), &tasks)
-            .into_iter()
-            .map(|t| {
-                t.into_iter()
-                    .map(|(g, s)| Sink {
-                        slots: Slots::Rows(s, &makers[g]),
-                        filled: 0,
-                    })
-                    .collect()
-            })
-            .collect();
+        let sinks = task_sinks(table.slots(), &tasks, |g, s| Slots::Rows(s, &makers[g]));
         let full = self.run_tasks(&jobs, &tasks, sinks, progress);
         assert!(full, "cpu backend: a task left revolutions unwritten");
         // SAFETY: the tasks' sinks partition every gyro's slots

@@ -46,10 +46,6 @@ pub trait Simd: Copy {
     /// Bitwise `a & m` (lane masks of all-ones or all-zero bits: a select
     /// that also clears NaN, unlike a multiplication by 0).
     fn and(self, a: Self::V, m: Self::V) -> Self::V;
-    /// Lane-wise maximum (a NaN lane yields the other operand).
-    fn max(self, a: Self::V, b: Self::V) -> Self::V;
-    /// The largest lane (NaN lanes ignored).
-    fn hmax(self, v: Self::V) -> f32;
     /// Whether some lane of `v` is not `≤ hi` (the comparison is
     /// unordered: a NaN lane counts).
     fn any_above(self, v: Self::V, hi: Self::V) -> bool;
@@ -155,14 +151,6 @@ impl Simd for Scalar {
         a * b + c
     }
     #[inline(always)]
-    fn max(self, a: f32, b: f32) -> f32 {
-        a.max(b)
-    }
-    #[inline(always)]
-    fn hmax(self, v: f32) -> f32 {
-        v
-    }
-    #[inline(always)]
     fn any_above(self, v: f32, hi: f32) -> bool {
         above(v, hi)
     }
@@ -233,14 +221,6 @@ impl Simd for Portable {
     #[inline(always)]
     fn and(self, a: Self::V, m: Self::V) -> Self::V {
         std::array::from_fn(|l| f32::from_bits(a[l].to_bits() & m[l].to_bits()))
-    }
-    #[inline(always)]
-    fn max(self, a: Self::V, b: Self::V) -> Self::V {
-        std::array::from_fn(|l| a[l].max(b[l]))
-    }
-    #[inline(always)]
-    fn hmax(self, v: Self::V) -> f32 {
-        v.iter().fold(f32::NEG_INFINITY, |m, &x| m.max(x))
     }
     #[inline(always)]
     fn any_above(self, v: Self::V, hi: Self::V) -> bool {
@@ -343,19 +323,6 @@ mod x86 {
         fn and(self, a: __m256, m: __m256) -> __m256 {
             // SAFETY: AVX detected (token).
             unsafe { _mm256_and_ps(a, m) }
-        }
-        #[inline(always)]
-        fn max(self, a: __m256, b: __m256) -> __m256 {
-            // SAFETY: AVX detected (token). `maxps` returns the second
-            // operand when either is NaN: `b` is the running maximum.
-            unsafe { _mm256_max_ps(a, b) }
-        }
-        #[inline(always)]
-        fn hmax(self, v: __m256) -> f32 {
-            let mut a = [0.0f32; 8];
-            // SAFETY: AVX detected (token); `a` holds 8 writable f32.
-            unsafe { _mm256_storeu_ps(a.as_mut_ptr(), v) };
-            a.iter().fold(f32::NEG_INFINITY, |m, &x| m.max(x))
         }
         #[inline(always)]
         fn any_above(self, v: __m256, hi: __m256) -> bool {
@@ -498,18 +465,6 @@ mod x86 {
         fn mul_add(self, a: __m512, b: __m512, c: __m512) -> __m512 {
             // SAFETY: AVX-512F detected (token).
             unsafe { _mm512_fmadd_ps(a, b, c) }
-        }
-        #[inline(always)]
-        fn max(self, a: __m512, b: __m512) -> __m512 {
-            // SAFETY: AVX-512F detected (token); NaN in `a` yields `b`.
-            unsafe { _mm512_max_ps(a, b) }
-        }
-        #[inline(always)]
-        fn hmax(self, v: __m512) -> f32 {
-            let mut a = [0.0f32; 16];
-            // SAFETY: AVX-512F detected (token); `a` holds 16 writable f32.
-            unsafe { _mm512_storeu_ps(a.as_mut_ptr(), v) };
-            a.iter().fold(f32::NEG_INFINITY, |m, &x| m.max(x))
         }
         #[inline(always)]
         fn any_above(self, v: __m512, hi: __m512) -> bool {
