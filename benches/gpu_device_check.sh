@@ -13,10 +13,10 @@
 # Usage: benches/gpu_device_check.sh            (from anywhere in the repo)
 # Without network on the device, build beforehand where the registry is and
 # carry the binaries:
-#   cargo test --release --no-run --test gpu_agreement --test gpu_device
+#   cargo test --release --no-run --test backends
 #   cargo build --release
-# then carry target/release/spinoff and the two target/release/deps/gpu_{agreement,device}-*
-# executables; the script uses them when cargo cannot build offline.
+# then carry target/release/spinoff and the target/release/deps/backends-*
+# executable; the script uses them when cargo cannot build offline.
 set -uo pipefail
 cd "$(dirname "$0")/.."
 export SPINOFF_REQUIRE_GPU=1
@@ -31,25 +31,24 @@ nproc; free -g | head -2
 
 echo "== build ($(elapsed))"
 if command -v cargo >/dev/null && cargo build --release --offline --quiet 2>/dev/null \
-   && cargo test --release --offline --no-run --quiet --test gpu_agreement --test gpu_device 2>/dev/null; then
+   && cargo test --release --offline --no-run --quiet --test backends 2>/dev/null; then
   echo "built"
 else
   echo "cargo could not build offline; using carried binaries"
 fi
 newest() { ls -t target/release/deps/"$1"-* 2>/dev/null | grep -v '\.d$' | head -1; }
-agreement=$(newest gpu_agreement)
-device=$(newest gpu_device)
-if [[ -z "$agreement" || -z "$device" ]]; then
-  echo "FAIL: no gpu_agreement/gpu_device test binaries under target/release/deps"
+backends=$(newest backends)
+if [[ -z "$backends" ]]; then
+  echo "FAIL: no backends test binary under target/release/deps"
   exit 1
 fi
 
 echo "== GPU agreement tests on the device ($(elapsed))"
-if timeout 150 "$agreement" --test-threads 4 2>&1 | grep -v XDG_RUNTIME_DIR | tee /tmp/gpu_agreement.log | tail -20; then :; fi
+if timeout 150 "$backends" gpu:: --test-threads 4 2>&1 | grep -v XDG_RUNTIME_DIR | tee /tmp/gpu_agreement.log | tail -20; then :; fi
 grep -q "test result: ok" /tmp/gpu_agreement.log || { echo "FAIL: agreement tests"; status=1; }
 
 echo "== large recording ($(elapsed))"
-timeout 240 "$device" --ignored --nocapture --test-threads 1 2>&1 | grep -v XDG_RUNTIME_DIR | tee /tmp/gpu_device.log | grep -v '^|'
+timeout 240 "$backends" gpu_device::large_recording_bench --ignored --nocapture --test-threads 1 2>&1 | grep -v XDG_RUNTIME_DIR | tee /tmp/gpu_device.log | grep -v '^|'
 grep -q "test result: ok" /tmp/gpu_device.log || { echo "FAIL: large recording"; status=1; }
 
 if [[ -x target/release/spinoff ]] && target/release/spinoff bench --help >/dev/null 2>&1; then

@@ -19,34 +19,8 @@
 //
 // Integer wrap counts are exact; nothing here rounds.
 
-const WG: u32 = 256u;
-const FMT_F32: u32 = 0u;
-const FMT_I32: u32 = 1u;
-const FMT_I16: u32 = 2u;
-const FMT_DF: u32 = 3u;
+// WG, FMT_*, Params: shaders/common.wgsl, prepended by the host.
 
-// Keep identical to `Params` in stencil.wgsl and src/gpu/context.rs
-// (tests/gpu_shaders.rs checks).
-struct Params {
-    half_w: vec4<f32>,
-    full_w: vec4<f32>,
-    len: u32,
-    owned: u32,
-    blocks: u32,
-    format: u32,
-    wrap: u32,
-    half_whole: u32,
-    full_whole: u32,
-    frac_mask: u32,
-    n_items: u32,
-    n_picks: u32,
-    groups_x: u32,
-    pad0: u32,
-    period_hi: f32,
-    period_lo: f32,
-    inv_period: f32,
-    one: f32,
-}
 
 @group(0) @binding(0) var<uniform> params: Params;
 @group(0) @binding(1) var<storage, read> samples: array<u32>;

@@ -27,34 +27,8 @@
 // `DF` (f64 input, rate, delta-angle: theta rebuilt on the host in f64) as
 // (hi, lo) f32 pairs already in radians and unwrapped.
 
-const WG: u32 = 256u;
-const FMT_F32: u32 = 0u;
-const FMT_I32: u32 = 1u;
-const FMT_I16: u32 = 2u;
-const FMT_DF: u32 = 3u;
+// WG, FMT_*, Params: shaders/common.wgsl, prepended by the host.
 
-// Keep identical to `Params` in prep.wgsl and src/gpu/context.rs
-// (tests/gpu_shaders.rs checks).
-struct Params {
-    half_w: vec4<f32>,
-    full_w: vec4<f32>,
-    len: u32,
-    owned: u32,
-    blocks: u32,
-    format: u32,
-    wrap: u32,
-    half_whole: u32,
-    full_whole: u32,
-    frac_mask: u32,
-    n_items: u32,
-    n_picks: u32,
-    groups_x: u32,
-    pad0: u32,
-    period_hi: f32,
-    period_lo: f32,
-    inv_period: f32,
-    one: f32,
-}
 
 struct Item {
     start: u32,
@@ -63,12 +37,15 @@ struct Item {
     pad: u32,
 }
 
+// Every sum as an unevaluated (hi, lo) pair: the fit residual is the
+// difference of sum y^2 and the fitted energy, which cancels almost
+// completely, so plain f32 sums (error ~1e-7 of sum y^2) would leave
+// sqrt(1e-7 sum y^2 / n) in it (0.01 to 0.03 uRad for a 300 uRad tilt).
 struct Partial {
-    y_cos: f32,
-    y_sin: f32,
-    y2: f32,
-    rate_hi: f32,
-    rate_lo: f32,
+    y_cos: vec2<f32>,
+    y_sin: vec2<f32>,
+    y2: vec2<f32>,
+    rate: vec2<f32>,
 }
 
 @group(0) @binding(0) var<uniform> params: Params;
@@ -169,10 +146,27 @@ fn stencil(i: u32) -> Stencil {
     return Stencil(y, b);
 }
 
-var<workgroup> sh_yc: array<f32, WG>;
-var<workgroup> sh_ys: array<f32, WG>;
-var<workgroup> sh_y2: array<f32, WG>;
+var<workgroup> sh_yc: array<vec2<f32>, WG>;
+var<workgroup> sh_ys: array<vec2<f32>, WG>;
+var<workgroup> sh_y2: array<vec2<f32>, WG>;
 var<workgroup> sh_rate: array<vec2<f32>, WG>;
+
+// The (hi, lo) sums of one window start's terms, added to `acc`.
+struct Sums {
+    yc: vec2<f32>,
+    ys: vec2<f32>,
+    y2: vec2<f32>,
+    rate: vec2<f32>,
+}
+
+fn add_terms(acc: Sums, s: Stencil, t: vec2<f32>) -> Sums {
+    return Sums(
+        df_add(acc.yc, vec2<f32>(s.y * t.x, 0.0)),
+        df_add(acc.ys, vec2<f32>(s.y * t.y, 0.0)),
+        df_add(acc.y2, vec2<f32>(s.y * s.y, 0.0)),
+        df_add(acc.rate, s.rate),
+    );
+}
 
 @compute @workgroup_size(256)
 fn reduce(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
@@ -181,35 +175,27 @@ fn reduce(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index
         return;
     }
     let item = items[index];
-    var yc = 0.0;
-    var ys = 0.0;
-    var y2 = 0.0;
-    var rate = vec2<f32>(0.0, 0.0);
+    let zero = vec2<f32>(0.0, 0.0);
+    var acc = Sums(zero, zero, zero, zero);
     for (var k = lid; k < item.count; k = k + WG) {
-        let s = stencil(item.start + k);
-        let t = trig[item.table_offset + k];
-        yc = yc + s.y * t.x;
-        ys = ys + s.y * t.y;
-        y2 = y2 + s.y * s.y;
-        rate = df_add(rate, s.rate);
+        acc = add_terms(acc, stencil(item.start + k), trig[item.table_offset + k]);
     }
-    sh_yc[lid] = yc;
-    sh_ys[lid] = ys;
-    sh_y2[lid] = y2;
-    sh_rate[lid] = rate;
+    sh_yc[lid] = acc.yc;
+    sh_ys[lid] = acc.ys;
+    sh_y2[lid] = acc.y2;
+    sh_rate[lid] = acc.rate;
     workgroupBarrier();
     for (var stride = WG / 2u; stride > 0u; stride = stride >> 1u) {
         if (lid < stride) {
-            sh_yc[lid] = sh_yc[lid] + sh_yc[lid + stride];
-            sh_ys[lid] = sh_ys[lid] + sh_ys[lid + stride];
-            sh_y2[lid] = sh_y2[lid] + sh_y2[lid + stride];
+            sh_yc[lid] = df_add(sh_yc[lid], sh_yc[lid + stride]);
+            sh_ys[lid] = df_add(sh_ys[lid], sh_ys[lid + stride]);
+            sh_y2[lid] = df_add(sh_y2[lid], sh_y2[lid + stride]);
             sh_rate[lid] = df_add(sh_rate[lid], sh_rate[lid + stride]);
         }
         workgroupBarrier();
     }
     if (lid == 0u) {
-        let r = sh_rate[0];
-        partials[index] = Partial(sh_yc[0], sh_ys[0], sh_y2[0], r.x, r.y);
+        partials[index] = Partial(sh_yc[0], sh_ys[0], sh_y2[0], sh_rate[0]);
     }
 }
 
@@ -220,21 +206,12 @@ fn reduce_serial(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocatio
         return;
     }
     let item = items[index];
-    // Compensated (hi, lo) sums: a sequential f32 sum of 256 terms would
-    // otherwise err by up to 256 roundings.
-    var yc = vec2<f32>(0.0, 0.0);
-    var ys = vec2<f32>(0.0, 0.0);
-    var y2 = 0.0;
-    var rate = vec2<f32>(0.0, 0.0);
+    let zero = vec2<f32>(0.0, 0.0);
+    var acc = Sums(zero, zero, zero, zero);
     for (var k = 0u; k < item.count; k = k + 1u) {
-        let s = stencil(item.start + k);
-        let t = trig[item.table_offset + k];
-        yc = df_add(yc, vec2<f32>(s.y * t.x, 0.0));
-        ys = df_add(ys, vec2<f32>(s.y * t.y, 0.0));
-        y2 = y2 + s.y * s.y;
-        rate = df_add(rate, s.rate);
+        acc = add_terms(acc, stencil(item.start + k), trig[item.table_offset + k]);
     }
-    partials[index] = Partial(collapse(yc), collapse(ys), y2, rate.x, rate.y);
+    partials[index] = Partial(acc.yc, acc.ys, acc.y2, acc.rate);
 }
 
 @compute @workgroup_size(256)

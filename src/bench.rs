@@ -83,7 +83,7 @@ impl Default for BenchOptions {
 /// lavapipe streams at a few MB/s, too slow for a default bench.
 fn default_backends() -> Vec<BackendKind> {
     let mut kinds = vec![BackendKind::Reference, BackendKind::Cpu];
-    if crate::gpu::probe().is_ok_and(|a| !a.is_cpu) {
+    if crate::backend::gpu::probe().is_ok_and(|a| !a.is_cpu) {
         kinds.push(BackendKind::Gpu);
     }
     kinds
@@ -229,7 +229,7 @@ pub struct BenchReport {
     pub numpy: Option<NumpyTiming>,
     /// The GPU's kernel-only (data resident), end-to-end (from the mmap) and
     /// upload timings, measured in the same run, when the gpu backend ran.
-    pub gpu: Option<crate::gpu::GpuBenchTimes>,
+    pub gpu: Option<crate::backend::gpu::GpuBenchTimes>,
     /// Backends asked for that could not run, with the reason.
     pub skipped: Vec<String>,
 }
@@ -259,9 +259,9 @@ pub fn run_bench(opts: &BenchOptions) -> Result<BenchReport> {
         bytes,
         samples_per_revolution: plans
             .first()
-            .map(|p| p.samples_per_revolution)
+            .map(|p| p.samples_per_revolution())
             .unwrap_or(f64::NAN),
-        revolutions: plans.iter().map(|p| p.revolutions.len()).sum(),
+        revolutions: plans.iter().map(|p| p.revolutions().len()).sum(),
     };
 
     // Backends, made once (through the same selection as `--backend`).
@@ -323,7 +323,7 @@ pub fn run_bench(opts: &BenchOptions) -> Result<BenchReport> {
             let r = Spread::of(&rates);
             BackendTiming {
                 backend: b.backend().name().into(),
-                detail: b.backend().describe(),
+                detail: b.backend().info().detail,
                 seconds: s,
                 cpu_seconds: Spread::of(c),
                 gb_per_s: r,
@@ -356,7 +356,7 @@ pub fn run_bench(opts: &BenchOptions) -> Result<BenchReport> {
         None
     };
     let gpu = if timings.iter().any(|t| t.backend == "gpu") {
-        Some(crate::gpu::bench_gpu(&channels, &plans)?)
+        Some(crate::backend::gpu::bench_gpu(&channels, &plans)?)
     } else {
         None
     };

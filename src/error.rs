@@ -78,6 +78,11 @@ pub enum Error {
     /// A GPU operation failed (device lost, out of memory, validation).
     #[error("GPU error: {0}")]
     Gpu(String),
+
+    /// A backend broke the sink's contract (a revolution left unwritten, parts
+    /// that do not cover the plans): a bug, reported instead of trusted.
+    #[error("backend error: {0}")]
+    Backend(String),
     /// Writing results failed.
     #[error("{path}: cannot write results: {reason}")]
     Output {

@@ -16,12 +16,13 @@ pub mod batch;
 pub mod bench;
 pub mod earth;
 pub mod error;
-pub mod gpu;
+
 pub mod import;
 pub mod manifest;
 pub mod memory;
 pub mod npy;
 pub mod output;
+pub mod phase;
 pub mod plan;
 pub mod process;
 pub mod progress;

@@ -27,16 +27,23 @@ use crate::manifest::{GyroEntry, Quantity};
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Lag {
     /// Whole samples.
-    pub whole: usize,
+    whole: usize,
     /// Fractional part in [0, 1); exactly 0 for an integer lag.
-    pub frac: f64,
+    frac: f64,
 }
 
 impl Lag {
     /// Splits `samples` into whole and fractional parts; a value within
     /// 1e-9 relative of an integer is taken as that integer, so that e.g.
     /// `100 / 0.1` counts as the integer 1000.
+    ///
+    /// Panics unless `samples` is finite and in [0, 2⁵²): the kernels index
+    /// with `whole` and weight with `frac`, so a lag is valid by construction.
     pub fn new(samples: f64) -> Lag {
+        assert!(
+            samples.is_finite() && (0.0..4_503_599_627_370_496.0).contains(&samples),
+            "a lag must be a finite number of samples in [0, 2^52), not {samples}"
+        );
         let rounded = samples.round();
         if (samples - rounded).abs() <= 1e-9 * samples.max(1.0) {
             Lag {
@@ -49,6 +56,18 @@ impl Lag {
                 frac: samples - samples.floor(),
             }
         }
+    }
+
+    /// Whole samples of the lag.
+    #[inline]
+    pub fn whole(&self) -> usize {
+        self.whole
+    }
+
+    /// Fractional part of the lag, in [0, 1); exactly 0 for an integer lag.
+    #[inline]
+    pub fn frac(&self) -> f64 {
+        self.frac
     }
 
     /// The lag in samples.
@@ -118,31 +137,49 @@ pub struct Revolution {
 }
 
 /// The processing plan of one gyro.
+///
+/// Its fields are private and it is made only by [`Plan::new`], because the
+/// kernels' index arithmetic (and the `SAFETY` arguments of the f32 kernel)
+/// rely on what `new` establishes: `n ≥ 4`, `h = n/2` and `2h = n` split by
+/// [`Lag::new`], and revolutions that fit the channel's length. A plan
+/// cannot be edited into an inconsistent one:
+///
+/// ```compile_fail
+/// # use spinoff::{plan::Plan, manifest::{GyroEntry, Quantity}};
+/// let g = GyroEntry { name: "g".into(), rotation_hz: 2.0, phase0_deg: 0.0 };
+/// let mut plan = Plan::new(&g, 100.0, 1000, Quantity::Angle).unwrap();
+/// plan.len = 1_000_000; // error: field `len` is private
+/// ```
+///
+/// ```compile_fail
+/// # use spinoff::plan::Lag;
+/// let lag = Lag { whole: 1, frac: 0.5 }; // error: the fields are private
+/// ```
 #[derive(Clone, Debug, PartialEq)]
 pub struct Plan {
     /// Samples per second.
-    pub sample_rate_hz: f64,
+    sample_rate_hz: f64,
     /// Signed turntable rate, rotations per second.
-    pub rotation_hz: f64,
+    rotation_hz: f64,
     /// Turntable angle at sample 0, radians.
-    pub phase0_rad: f64,
+    phase0_rad: f64,
     /// Samples per revolution `n = fs/|rotation_hz|`.
-    pub samples_per_revolution: f64,
+    samples_per_revolution: f64,
     /// The lag `h = n/2`.
-    pub half: Lag,
+    half: Lag,
     /// The lag `2h = n`.
-    pub full: Lag,
+    full: Lag,
     /// Samples in the channel.
-    pub len: usize,
+    len: usize,
     /// The last window start whose stencil lies inside the data (`None` when
     /// the channel is shorter than one stencil).
-    pub last_window_start: Option<usize>,
+    last_window_start: Option<usize>,
     /// What the samples are (for the rate-input gain below).
-    pub quantity: Quantity,
+    quantity: Quantity,
     /// Sample position (fractional) of the first phase-0 instant at t ≥ 0, `p_0`.
-    pub first_phase_zero: f64,
+    first_phase_zero: f64,
     /// The revolutions, in order.
-    pub revolutions: Revolutions,
+    revolutions: Revolutions,
 }
 
 /// Why a plan cannot be made.
@@ -215,6 +252,73 @@ impl Plan {
             first_phase_zero: p0,
             revolutions,
         })
+    }
+
+    /// Samples per second.
+    #[inline]
+    pub fn sample_rate_hz(&self) -> f64 {
+        self.sample_rate_hz
+    }
+
+    /// Signed turntable rate, rotations per second.
+    #[inline]
+    pub fn rotation_hz(&self) -> f64 {
+        self.rotation_hz
+    }
+
+    /// Turntable angle at sample 0, radians.
+    #[inline]
+    pub fn phase0_rad(&self) -> f64 {
+        self.phase0_rad
+    }
+
+    /// Samples per revolution `n = fs/|rotation_hz|` (at least 4).
+    #[inline]
+    pub fn samples_per_revolution(&self) -> f64 {
+        self.samples_per_revolution
+    }
+
+    /// The lag `h = n/2`.
+    #[inline]
+    pub fn half(&self) -> Lag {
+        self.half
+    }
+
+    /// The lag `2h = n`.
+    #[inline]
+    pub fn full(&self) -> Lag {
+        self.full
+    }
+
+    /// Samples in the channel the plan was made for.
+    #[inline]
+    pub fn channel_len(&self) -> usize {
+        self.len
+    }
+
+    /// The last window start whose stencil lies inside the data (`None` when
+    /// the channel is shorter than one stencil).
+    #[inline]
+    pub fn last_window_start(&self) -> Option<usize> {
+        self.last_window_start
+    }
+
+    /// What the samples are.
+    #[inline]
+    pub fn quantity(&self) -> Quantity {
+        self.quantity
+    }
+
+    /// Sample position (fractional) of the first phase-0 instant at t ≥ 0, `p_0`.
+    #[inline]
+    pub fn first_phase_zero(&self) -> f64 {
+        self.first_phase_zero
+    }
+
+    /// The revolutions, in order.
+    #[inline]
+    pub fn revolutions(&self) -> &Revolutions {
+        &self.revolutions
     }
 
     /// The signed turntable rate ωr, rad/s.

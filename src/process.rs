@@ -51,12 +51,12 @@ pub struct Summary {
     /// Why that backend was chosen.
     pub backend_selection: String,
     /// The GPU adapter (name, API, device type, driver) when the gpu backend ran.
-    pub adapter: Option<crate::gpu::AdapterSummary>,
+    pub adapter: Option<crate::backend::gpu::AdapterSummary>,
     /// Bytes of sample data processed.
     pub bytes_processed: u64,
     /// Wall time of the backend's statistics and their solve into rows
-    /// ([`crate::backend::Backend::all_revolution_rows`]; the cpu backend
-    /// solves each revolution as it is made), s. Mapping the recording's
+    /// ([`crate::solve::solve_all`]: each revolution is solved as the
+    /// backend streams its statistics), s. Mapping the recording's
     /// pages in ([`crate::memory::populate_read`]) comes before it.
     pub kernel_s: f64,
     /// Wall time of the whole processing (plan, mapping in, kernel, solve,
@@ -166,10 +166,11 @@ pub fn process(
         .map(|g| recording.channel(g))
         .collect::<Result<Vec<_>>>()?;
     let backend = engine.backend();
+    let info = backend.info();
     crate::memory::populate_read(recording.npy.data_bytes());
     let kernel = Instant::now();
     let site = m.site.as_ref();
-    let (mut rows, per_gyro) = backend.all_revolution_rows(&channels, &plans, site, progress)?;
+    let (mut rows, per_gyro) = solve::solve_all(backend, &channels, &plans, site, progress)?;
     let kernel_s = kernel.elapsed().as_secs_f64();
     progress.finish();
 
@@ -191,7 +192,7 @@ pub fn process(
     };
     if let Some(t) = timing.as_mut() {
         for (plan, range) in plans.iter().zip(&per_gyro) {
-            for (row, rev) in rows[range.clone()].iter_mut().zip(&plan.revolutions) {
+            for (row, rev) in rows[range.clone()].iter_mut().zip(plan.revolutions()) {
                 if t.spans_bad_interval(rev.footprint.0, rev.footprint.1) {
                     row.flag_timing();
                     t.revolutions_flagged += 1;
@@ -260,9 +261,9 @@ pub fn process(
         manifest: m.clone(),
         input_identity: input_identity(recording)?,
         backend: backend.name().to_string(),
-        backend_detail: backend.describe(),
+        backend_detail: info.detail,
         backend_selection: selection.to_string(),
-        adapter: backend.adapter(),
+        adapter: info.adapter,
         bytes_processed,
         kernel_s,
         wall_s: wall.elapsed().as_secs_f64(),
@@ -306,8 +307,8 @@ fn gyro_summary(g: &crate::manifest::GyroEntry, plan: &Plan, rs: &[RevolutionRow
     GyroSummary {
         name: g.name.clone(),
         rotation_hz: g.rotation_hz,
-        samples_per_revolution: plan.samples_per_revolution,
-        fractional_lag: plan.half.is_fractional() || plan.full.is_fractional(),
+        samples_per_revolution: plan.samples_per_revolution(),
+        fractional_lag: plan.half().is_fractional() || plan.full().is_fractional(),
         revolutions_complete: complete,
         revolutions_partial: rs.len() - complete,
         revolutions_invalid: invalid,

@@ -2,14 +2,20 @@
 //! the least-squares sums and the quarter-phase picks, the Earth correction,
 //! the rate offset, and the counter-rotating pairs (METHOD §4, §5).
 
-use std::mem::MaybeUninit;
+use std::ops::Range;
 
 use rayon::prelude::*;
 use serde::Serialize;
 
+use crate::backend::Backend;
+use crate::backend::sink::{MakeRow, StatsSink, Table};
 use crate::earth::{self, RAD_S_TO_DEG_H};
+use crate::error::{Error, Result};
 use crate::manifest::Site;
-use crate::plan::Plan;
+use crate::phase::{PhaseTable, Rotation, WeightSums};
+use crate::plan::{Plan, Revolution};
+use crate::progress::Progress;
+use crate::recording::Channel;
 use crate::stats::RevStats;
 
 /// Radians to microradians.
@@ -99,15 +105,16 @@ pub struct Fit {
     pub conditioned: bool,
 }
 
-/// Solves the 2×2 normal equations of `y = C cos φ + S sin φ`.
+/// Solves the 2×2 normal equations of `y = C cos φ + S sin φ`, with the
+/// data's sums from `stats` and the phase's from `weights`.
 ///
 /// A partial revolution spanning little phase is ill-conditioned; the fit is
 /// then marked so (its determinant falls below 10⁻⁶ of a full revolution's).
-pub fn fit(stats: &RevStats, gain: f64) -> Fit {
-    let (scc, sss, scs) = (stats.sum_cos2, stats.sum_sin2, stats.sum_cos_sin);
+pub fn fit(stats: &RevStats, weights: &WeightSums, gain: f64) -> Fit {
+    let (scc, sss, scs) = (weights.cos2, weights.sin2, weights.cos_sin);
     let det = scc * sss - scs * scs;
     let full = 0.25 * (scc + sss) * (scc + sss);
-    let conditioned = stats.count >= 4 && det > 1e-6 * full;
+    let conditioned = weights.count >= 4 && det > 1e-6 * full;
     let c = (stats.sum_y_cos * sss - stats.sum_y_sin * scs) / det;
     let s = (stats.sum_y_sin * scc - stats.sum_y_cos * scs) / det;
     let res = stats.sum_y2 - 2.0 * c * stats.sum_y_cos - 2.0 * s * stats.sum_y_sin
@@ -117,57 +124,44 @@ pub fn fit(stats: &RevStats, gain: f64) -> Fit {
     Fit {
         c: c / gain,
         s: s / gain,
-        residual: (res.max(0.0) / stats.count.max(1) as f64).sqrt(),
+        residual: (res.max(0.0) / weights.count.max(1) as f64).sqrt(),
         conditioned,
     }
 }
 
-/// Solves every revolution of one gyro. `site` enables the Earth correction.
+/// Solves every revolution of one gyro from its kept statistics (one per
+/// revolution of `plan`; panics otherwise). `site` enables the Earth correction.
 pub fn gyro_rows(
     gyro: u32,
     plan: &Plan,
     stats: &[RevStats],
     site: Option<&Site>,
 ) -> Vec<RevolutionRow> {
-    let mut rows = Vec::with_capacity(stats.len());
-    gyro_rows_into(gyro, plan, stats, site, rows.spare_capacity_mut());
-    // SAFETY: `gyro_rows_into` initialised all `stats.len()` slots (it
-    // writes exactly one row per slot or panics), and `RevolutionRow` is
-    // `Copy` with no invariants.
-    unsafe { rows.set_len(stats.len()) };
-    rows
-}
-
-/// [`gyro_rows`] into `out`, one row per slot (`out`, `stats` and the
-/// plan's revolutions must have the same length; panics otherwise).
-pub fn gyro_rows_into(
-    gyro: u32,
-    plan: &Plan,
-    stats: &[RevStats],
-    site: Option<&Site>,
-    out: &mut [MaybeUninit<RevolutionRow>],
-) {
-    assert!(
-        stats.len() == plan.revolutions.len() && out.len() == stats.len(),
-        "gyro {gyro}: {} statistics and {} slots for {} revolutions",
+    assert_eq!(
         stats.len(),
-        out.len(),
-        plan.revolutions.len()
+        plan.revolutions().len(),
+        "gyro {gyro}: {} statistics for {} revolutions",
+        stats.len(),
+        plan.revolutions().len()
     );
-    let maker = RowMaker::new(gyro, plan, site);
-    for (i, (st, slot)) in stats.iter().zip(out).enumerate() {
-        let (index, phase_zero, complete) = plan.revolutions.label(i);
-        slot.write(maker.row(index, phase_zero, complete, st));
-    }
+    let table = PhaseTable::new(plan);
+    let mut maker = RowMaker::new(gyro, plan, &table, site);
+    plan.revolutions()
+        .iter()
+        .zip(stats)
+        .map(|(rev, st)| maker.row(&rev, st))
+        .collect()
 }
 
 /// Everything the solve of one gyro's revolutions needs, computed once per
-/// gyro: [`RowMaker::row`] turns one revolution's [`RevStats`] into its row
-/// (the one solve of every backend, whether it runs after the kernel or, in
-/// the cpu backend, as each revolution's statistics are made).
+/// gyro: [`RowMaker::row`] turns one revolution's [`RevStats`] into its row.
+/// It is the sink's half of every backend's run ([`solve_all`]): the one
+/// solve, whatever computed the statistics.
 #[derive(Clone, Copy, Debug)]
-pub struct RowMaker {
+pub struct RowMaker<'a> {
     gyro: u32,
+    table: &'a PhaseTable,
+    rotation: Rotation,
     gain: f64,
     /// Earth corrections to add, rad: θz = C + ωx/ωr, θx = S − ωz/ωr.
     dz: f64,
@@ -178,38 +172,43 @@ pub struct RowMaker {
     earth_corrected: bool,
 }
 
-impl RowMaker {
-    /// The solve of gyro `gyro` with `plan`; `site` enables the Earth correction.
-    pub fn new(gyro: u32, plan: &Plan, site: Option<&Site>) -> RowMaker {
+impl<'a> RowMaker<'a> {
+    /// The solve of gyro `gyro` with `plan` and its phase `table`; `site`
+    /// enables the Earth correction.
+    pub fn new(gyro: u32, plan: &Plan, table: &'a PhaseTable, site: Option<&Site>) -> RowMaker<'a> {
         let omega_r = plan.omega_r();
         let (wx, wz) = site.map(earth::earth_rate_xz).unwrap_or((0.0, 0.0));
         RowMaker {
             gyro,
+            table,
+            rotation: Rotation::default(),
             gain: plan.fundamental_gain(),
             dz: wx / omega_r,
             dx: -wz / omega_r,
-            fs: plan.sample_rate_hz,
-            n: plan.samples_per_revolution,
+            fs: plan.sample_rate_hz(),
+            n: plan.samples_per_revolution(),
             period: plan.period_s(),
             earth_corrected: site.is_some(),
         }
     }
 
-    /// The row of revolution `index` (phase-0 instant `phase_zero`, complete
-    /// or not) with statistics `st`.
+    /// The row of revolution `rev` with statistics `st`.
     #[inline]
-    pub fn row(&self, index: i64, phase_zero: f64, complete: bool, st: &RevStats) -> RevolutionRow {
+    pub fn row(&mut self, rev: &Revolution, st: &RevStats) -> RevolutionRow {
         let (gain, dz, dx) = (self.gain, self.dz, self.dx);
-        let f = fit(st, gain);
+        let weights = self
+            .table
+            .weight_sums(rev, self.rotation.of(self.table, rev));
+        let f = fit(st, &weights, gain);
         let valid = st.is_valid() && f.conditioned;
         let nan_unless = |x: f64| if valid { x } else { f64::NAN };
         let pick =
             |q: usize, sign: f64, corr: f64| nan_unless((sign * st.picks[q] / gain + corr) * URAD);
         RevolutionRow {
             gyro: self.gyro,
-            revolution: index,
-            start_s: phase_zero / self.fs,
-            mid_s: (phase_zero + self.n) / self.fs,
+            revolution: rev.index,
+            start_s: rev.phase_zero / self.fs,
+            mid_s: (rev.phase_zero + self.n) / self.fs,
             tilt_z_urad: nan_unless((f.c + dz) * URAD),
             tilt_x_urad: nan_unless((f.s + dx) * URAD),
             tilt_z_uncorrected_urad: nan_unless(f.c * URAD),
@@ -218,14 +217,14 @@ impl RowMaker {
             tilt_x_q1_urad: pick(1, 1.0, dx),
             tilt_z_q2_urad: pick(2, -1.0, dz),
             tilt_x_q3_urad: pick(3, -1.0, dx),
-            rate_offset_deg_h: if st.is_valid() && st.rate_count > 0 {
-                st.rate_sum / (st.rate_count as f64 * self.period) * RAD_S_TO_DEG_H
+            rate_offset_deg_h: if st.is_valid() && weights.count > 0 {
+                st.rate_sum / (weights.count as f64 * self.period) * RAD_S_TO_DEG_H
             } else {
                 f64::NAN
             },
             residual_urad: nan_unless(f.residual * URAD),
-            samples: st.count as u32,
-            complete,
+            samples: weights.count as u32,
+            complete: rev.complete,
             valid,
             timing_ok: true,
             earth_corrected: self.earth_corrected,
@@ -233,24 +232,84 @@ impl RowMaker {
     }
 }
 
-/// Every gyro's rows, solved one gyro per rayon task straight into its
-/// place in the gyro-major table, and each gyro's range of rows.
+impl MakeRow<RevolutionRow> for RowMaker<'_> {
+    #[inline]
+    fn make(&mut self, revolution: &Revolution, stats: &RevStats) -> RevolutionRow {
+        self.row(revolution, stats)
+    }
+}
+
+/// The phase tables of `plans` (what [`RowMaker`]s borrow).
+pub fn phase_tables(plans: &[Plan]) -> Vec<PhaseTable> {
+    plans.iter().map(PhaseTable::new).collect()
+}
+
+/// Every gyro's solved rows, gyro-major, and each gyro's range of them:
+/// `backend` streams its statistics into a table of rows, each solved as it
+/// arrives ([`RowMaker`]), so no statistics are kept.
+pub fn solve_all(
+    backend: &dyn Backend,
+    channels: &[Channel<'_>],
+    plans: &[Plan],
+    site: Option<&Site>,
+    progress: &Progress,
+) -> Result<(Vec<RevolutionRow>, Vec<Range<usize>>)> {
+    let tables = phase_tables(plans);
+    let makers = plans
+        .iter()
+        .zip(&tables)
+        .enumerate()
+        .map(|(g, (p, t))| RowMaker::new(g as u32, p, t, site))
+        .collect();
+    let mut table = Table::new(plans, makers);
+    backend.stream(channels, plans, &mut table, progress)?;
+    table.finish()
+}
+
+/// Every gyro's rows from kept statistics (`stats[g]` one per revolution of
+/// `plans[g]`), gyro-major, and each gyro's range; an error when the
+/// lengths do not match.
 pub fn solve_rows(
     plans: &[Plan],
     stats: &[Vec<RevStats>],
     site: Option<&Site>,
-) -> (Vec<RevolutionRow>, Vec<std::ops::Range<usize>>) {
-    let mut table = crate::memory::GyroMajor::new(stats.iter().map(Vec::len));
-    table
-        .slots()
-        .into_par_iter()
+) -> Result<(Vec<RevolutionRow>, Vec<Range<usize>>)> {
+    if plans.len() != stats.len()
+        || plans
+            .iter()
+            .zip(stats)
+            .any(|(p, s)| p.revolutions().len() != s.len())
+    {
+        return Err(Error::Backend(format!(
+            "statistics for {:?} revolutions per gyro, plans with {:?}",
+            stats.iter().map(Vec::len).collect::<Vec<_>>(),
+            plans
+                .iter()
+                .map(|p| p.revolutions().len())
+                .collect::<Vec<_>>()
+        )));
+    }
+    let tables = phase_tables(plans);
+    let makers = plans
+        .iter()
+        .zip(&tables)
+        .enumerate()
+        .map(|(g, (p, t))| RowMaker::new(g as u32, p, t, site))
+        .collect();
+    let mut table = Table::new(plans, makers);
+    let parts: Vec<(usize, usize)> = stats.iter().map(Vec::len).enumerate().collect();
+    let mut writers = table.writers(&parts)?;
+    writers
+        .par_iter_mut()
         .zip(plans)
         .zip(stats)
-        .enumerate()
-        .for_each(|(g, ((out, plan), st))| gyro_rows_into(g as u32, plan, st, site, out));
-    // SAFETY: `gyro_rows_into` wrote every slot of each gyro (it panics
-    // otherwise, and a panic propagates out of `for_each` before this line).
-    unsafe { table.assume_written() }
+        .for_each(|((w, plan), st)| {
+            for (rev, s) in plan.revolutions().iter().zip(st) {
+                w.push(&rev, s);
+            }
+        });
+    drop(writers);
+    table.finish()
 }
 
 impl RevolutionRow {
@@ -287,8 +346,8 @@ pub fn pair_rows(
 ) -> Vec<PairRow> {
     let (fplan, frows) = forward;
     let (rplan, rrows) = reverse;
-    let n = fplan.samples_per_revolution;
-    let shift = ((fplan.first_phase_zero - rplan.first_phase_zero) / n).round() as i64;
+    let n = fplan.samples_per_revolution();
+    let shift = ((fplan.first_phase_zero() - rplan.first_phase_zero()) / n).round() as i64;
     let w = fplan.omega_r().abs();
     let first_reverse = rrows.first().map_or(0, |r| r.revolution);
     frows

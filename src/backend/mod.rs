@@ -5,87 +5,104 @@
 //! oracle; fast paths are tested against it.
 
 pub mod cpu;
+pub mod gpu;
 pub mod reference;
+pub mod sink;
 
-use std::ops::Range;
+use serde::Serialize;
 
 use crate::error::{Error, Result};
-use crate::manifest::Site;
 use crate::plan::Plan;
 use crate::progress::Progress;
 use crate::recording::Channel;
-use crate::solve::RevolutionRow;
 use crate::stats::RevStats;
 
 pub use cpu::CpuBackend;
+pub use gpu::{AdapterSummary, GpuBackend};
 pub use reference::ReferenceBackend;
+pub use sink::{StatsSink, StatsWriter};
 
-/// What every backend does.
+/// What runs, for summaries and logs.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct BackendInfo {
+    /// `reference`, `cpu` or `gpu`.
+    pub name: &'static str,
+    /// One line: the SIMD path and threads, or the adapter.
+    pub detail: String,
+    /// The cpu backend's instruction-set path (`avx512`, `avx2`, `portable`).
+    pub simd_path: Option<&'static str>,
+    /// The gpu backend's adapter.
+    pub adapter: Option<AdapterSummary>,
+    /// Why this path or adapter (detected, forced by an environment variable…).
+    pub why: String,
+}
+
+/// What every backend does: stream each revolution's statistics into the
+/// caller's sink ([`sink`]). Everything else — solving, keeping, comparing
+/// — is the caller's, through the sink it passes.
 pub trait Backend: Send + Sync {
+    /// What runs, and why.
+    fn info(&self) -> BackendInfo;
+
+    /// Streams the [`RevStats`] of every revolution of every `plans[g]`
+    /// (made for `channels[g]`) into writers from `sink`, each gyro's
+    /// revolutions in order within a part. `progress` advances by each
+    /// channel's bytes as its work completes.
+    fn stream(
+        &self,
+        channels: &[Channel<'_>],
+        plans: &[Plan],
+        sink: &mut dyn StatsSink,
+        progress: &Progress,
+    ) -> Result<()>;
+
     /// A short name (`reference`, `cpu`, `gpu`).
-    fn name(&self) -> &'static str;
-
-    /// One line saying what runs (SIMD path, adapter…), for summaries.
-    fn describe(&self) -> String;
-
-    /// The GPU adapter the backend runs on, if it is a GPU backend.
-    fn adapter(&self) -> Option<crate::gpu::AdapterSummary> {
-        None
+    fn name(&self) -> &'static str {
+        self.info().name
     }
 
-    /// The statistics of every revolution of `plan`, in order.
-    fn revolution_stats(&self, channel: &Channel<'_>, plan: &Plan) -> Result<Vec<RevStats>>;
-
-    /// All gyros of a recording at once; backends that gain from seeing every
-    /// channel (sample-major SIMD, GPU batching) override this.
-    /// `progress` is advanced by each channel's bytes as it completes.
+    /// Every gyro's statistics, kept ([`sink::collect`]).
     fn all_revolution_stats(
         &self,
         channels: &[Channel<'_>],
         plans: &[Plan],
         progress: &Progress,
     ) -> Result<Vec<Vec<RevStats>>> {
-        channels
-            .iter()
-            .zip(plans)
-            .map(|(c, p)| {
-                let stats = self.revolution_stats(c, p);
-                progress.advance(c.bytes());
-                stats
-            })
-            .collect()
+        sink::collect(plans, |s| self.stream(channels, plans, s, progress))
     }
 
-    /// Every gyro's solved rows, gyro-major, and each gyro's range of them:
-    /// [`Backend::all_revolution_stats`] through the shared solve
-    /// ([`crate::solve::solve_rows`]). The cpu backend overrides it to solve
-    /// each revolution as its statistics are made, with the same
-    /// [`crate::solve::RowMaker`], so the rows are the same bits.
-    fn all_revolution_rows(
-        &self,
-        channels: &[Channel<'_>],
-        plans: &[Plan],
-        site: Option<&Site>,
-        progress: &Progress,
-    ) -> Result<(Vec<RevolutionRow>, Vec<Range<usize>>)> {
-        let stats = self.all_revolution_stats(channels, plans, progress)?;
-        Ok(crate::solve::solve_rows(plans, &stats, site))
+    /// One gyro's statistics, kept.
+    fn revolution_stats(&self, channel: &Channel<'_>, plan: &Plan) -> Result<Vec<RevStats>> {
+        let mut all = self.all_revolution_stats(
+            std::slice::from_ref(channel),
+            std::slice::from_ref(plan),
+            &Progress::hidden(),
+        )?;
+        Ok(all.pop().unwrap_or_default())
     }
 }
 
-/// [`Backend::revolution_stats`] for a backend whose work is organised in
-/// [`Backend::all_revolution_stats`]: the one channel as a recording of one.
-pub(crate) fn one_channel_via_all<B: Backend + ?Sized>(
-    backend: &B,
-    channel: &Channel<'_>,
-    plan: &Plan,
-) -> Result<Vec<RevStats>> {
-    let mut all = backend.all_revolution_stats(
-        std::slice::from_ref(channel),
-        std::slice::from_ref(plan),
-        &Progress::hidden(),
-    )?;
-    Ok(all.pop().unwrap_or_default())
+/// Checks that a backend was given one plan per channel, each made for its
+/// channel's length.
+pub(crate) fn check_jobs(backend: &str, channels: &[Channel<'_>], plans: &[Plan]) -> Result<()> {
+    if channels.len() != plans.len() {
+        return Err(Error::Usage(format!(
+            "{backend} backend: {} channels but {} plans",
+            channels.len(),
+            plans.len()
+        )));
+    }
+    for (c, p) in channels.iter().zip(plans) {
+        if c.len != p.channel_len() {
+            return Err(Error::Usage(format!(
+                "{backend} backend: gyro {} has {} samples but its plan was made for {}",
+                c.index,
+                c.len,
+                p.channel_len()
+            )));
+        }
+    }
+    Ok(())
 }
 
 /// The backend asked for on the command line.
@@ -109,7 +126,7 @@ pub enum Engine {
     /// rayon + SIMD on the CPU.
     Cpu(CpuBackend),
     /// WGSL compute through wgpu.
-    Gpu(crate::gpu::GpuBackend),
+    Gpu(GpuBackend),
 }
 
 impl Engine {
@@ -123,8 +140,8 @@ impl Engine {
             )),
             BackendKind::Auto => {
                 // Prefer a real GPU; a CPU emulation (lavapipe) is slower than the cpu backend.
-                let found = match crate::gpu::probe() {
-                    Ok(adapter) if !adapter.is_cpu => match crate::gpu::GpuBackend::new() {
+                let found = match gpu::probe() {
+                    Ok(adapter) if !adapter.is_cpu => match GpuBackend::new() {
                         Ok(gpu) => {
                             let why = format!(
                                 "auto: found the GPU adapter {adapter}, using the gpu backend"
@@ -149,7 +166,7 @@ impl Engine {
                 Ok((Engine::Cpu(cpu), why))
             }
             BackendKind::Gpu => {
-                let gpu = crate::gpu::GpuBackend::new().map_err(|e| Error::BackendUnavailable {
+                let gpu = GpuBackend::new().map_err(|e| Error::BackendUnavailable {
                     backend: "gpu".into(),
                     reason: format!("{e}; use --backend cpu"),
                 })?;

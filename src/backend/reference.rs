@@ -13,10 +13,12 @@
 //! revolutions whose footprint avoids it are unaffected) and is counted as
 //! invalid in every revolution whose footprint contains it.
 
-use super::Backend;
+use super::{Backend, BackendInfo, StatsSink};
 use crate::error::Result;
 use crate::manifest::Quantity;
+use crate::phase;
 use crate::plan::{Lag, Plan, Revolution};
+use crate::progress::Progress;
 use crate::recording::Channel;
 use crate::stats::RevStats;
 
@@ -32,21 +34,39 @@ impl ReferenceBackend {
 }
 
 impl Backend for ReferenceBackend {
-    fn name(&self) -> &'static str {
-        "reference"
+    fn info(&self) -> BackendInfo {
+        BackendInfo {
+            name: "reference",
+            detail: "f64 scalar reference".into(),
+            simd_path: None,
+            adapter: None,
+            why: "the oracle: plain f64 loops".into(),
+        }
     }
 
-    fn describe(&self) -> String {
-        "f64 scalar reference".into()
-    }
-
-    fn revolution_stats(&self, channel: &Channel<'_>, plan: &Plan) -> Result<Vec<RevStats>> {
-        let (theta, invalid) = angle_rad(channel, plan.sample_rate_hz);
-        Ok(plan
-            .revolutions
+    /// One gyro at a time, one part per gyro, on the calling thread.
+    fn stream(
+        &self,
+        channels: &[Channel<'_>],
+        plans: &[Plan],
+        sink: &mut dyn StatsSink,
+        progress: &Progress,
+    ) -> Result<()> {
+        super::check_jobs("reference", channels, plans)?;
+        let parts: Vec<(usize, usize)> = plans
             .iter()
-            .map(|rev| revolution(&theta, &invalid, plan, &rev))
-            .collect())
+            .enumerate()
+            .map(|(g, p)| (g, p.revolutions().len()))
+            .collect();
+        let mut writers = sink.writers(&parts)?;
+        for ((channel, plan), writer) in channels.iter().zip(plans).zip(&mut writers) {
+            let (theta, invalid) = angle_rad(channel, plan.sample_rate_hz());
+            for rev in plan.revolutions() {
+                writer.push(&rev, &revolution(&theta, &invalid, plan, &rev));
+            }
+            progress.advance(channel.bytes());
+        }
+        Ok(())
     }
 }
 
@@ -118,7 +138,7 @@ fn wrap(x: f64, period: f64) -> f64 {
 /// θ at `i + lag`: the sample itself for a whole lag, else 4-point cubic
 /// Lagrange interpolation (error bound in [`Lag::cubic_weights`]).
 fn at_lag(theta: &[f64], i: usize, lag: &Lag) -> f64 {
-    let j = i + lag.whole;
+    let j = i + lag.whole();
     if !lag.is_fractional() {
         return theta[j];
     }
@@ -134,8 +154,8 @@ fn at_lag(theta: &[f64], i: usize, lag: &Lag) -> f64 {
 /// `theta` (from [`angle_rad`]).
 pub fn second_difference(theta: &[f64], i: usize, plan: &Plan) -> (f64, f64) {
     let t0 = theta[i];
-    let t1 = at_lag(theta, i, &plan.half);
-    let t2 = at_lag(theta, i, &plan.full);
+    let t1 = at_lag(theta, i, &plan.half());
+    let t2 = at_lag(theta, i, &plan.full());
     let d = (t2 - t1) - (t1 - t0);
     (d / 4.0, t2 - t0)
 }
@@ -152,24 +172,18 @@ fn revolution(theta: &[f64], invalid: &[bool], plan: &Plan, rev: &Revolution) ->
         let (y, full_step) = second_difference(theta, i, plan);
         let phi = plan.phase_rad(rev, i);
         let (sin, cos) = phi.sin_cos();
-        s.count += 1;
         s.sum_y_cos += y * cos;
         s.sum_y_sin += y * sin;
-        s.sum_cos2 += cos * cos;
-        s.sum_sin2 += sin * sin;
-        s.sum_cos_sin += cos * sin;
         s.sum_y2 += y * y;
         s.rate_sum += full_step;
-        s.rate_count += 1;
     }
     for (q, pick) in rev.picks.iter().enumerate() {
         s.picks[q] = match pick {
             None => f64::NAN,
-            Some(p) if p.frac == 0.0 => second_difference(theta, p.sample, plan).0,
             Some(p) => {
-                let a = second_difference(theta, p.sample, plan).0;
-                let b = second_difference(theta, p.sample + 1, plan).0;
-                a + p.frac * (b - a)
+                phase::interpolate_pick(p, second_difference(theta, p.sample, plan).0, || {
+                    second_difference(theta, p.sample + 1, plan).0
+                })
             }
         };
     }

@@ -56,14 +56,14 @@ pub fn run(manifest: &Path) -> Result<()> {
                 "  {:<12} {:>12} {:>12.3} {:>10} {:>9} {:>8}",
                 g.name,
                 g.rotation_hz,
-                p.samples_per_revolution,
-                if p.half.is_fractional() || p.full.is_fractional() {
+                p.samples_per_revolution(),
+                if p.half().is_fractional() || p.full().is_fractional() {
                     "fractional"
                 } else {
                     "integer"
                 },
                 p.complete_revolutions(),
-                p.revolutions.len() - p.complete_revolutions()
+                p.revolutions().len() - p.complete_revolutions()
             ),
             Err(e) => println!(
                 "  {:<12} {:>12} cannot be processed: {e}",

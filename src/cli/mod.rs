@@ -167,7 +167,7 @@ pub fn run(args: Args) -> Result<()> {
         Command::Bench(b) => bench(b),
         Command::Import(a) => import::run(a, quiet),
         Command::Adapters => {
-            let adapter = spinoff::gpu::probe()?;
+            let adapter = spinoff::backend::gpu::probe()?;
             println!("{adapter}");
             Ok(())
         }

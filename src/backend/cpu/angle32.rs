@@ -60,7 +60,7 @@
 
 use super::Sink;
 use super::simd::{Scalar, Simd};
-use super::tables::{PhaseTable, Rotation};
+use crate::phase::{self, PhaseTable, Rotation};
 use crate::plan::{Lag, Plan, Revolution};
 
 /// Window starts summed in f32 before a flush to f64 (a multiple of every `LANES`).
@@ -113,8 +113,8 @@ pub enum LagMode {
 impl LagMode {
     /// The arrangement of `plan`'s lags.
     pub fn of(plan: &Plan) -> LagMode {
-        let (h, f) = (plan.half, plan.full);
-        if !h.is_fractional() && !f.is_fractional() && f.whole == 2 * h.whole {
+        let (h, f) = (plan.half(), plan.full());
+        if !h.is_fractional() && !f.is_fractional() && f.whole() == 2 * h.whole() {
             LagMode::Even
         } else if f.is_fractional() {
             LagMode::BothFrac
@@ -182,11 +182,11 @@ fn interp_coefficients_f32(lag: &Lag) -> [f32; 3] {
 impl Angle32 {
     /// The kernel parameters for `plan` with samples wrapping at `wrap_period` (stored unit).
     pub fn new(plan: &Plan, wrap_period: Option<f64>, scale: f64) -> Angle32 {
-        let (h, f) = (plan.half, plan.full);
+        let (h, f) = (plan.half(), plan.full());
         let mode = LagMode::of(plan);
         Angle32 {
-            w1: h.whole,
-            w2: f.whole,
+            w1: h.whole(),
+            w2: f.whole(),
             mode,
             i1: interp_coefficients_f32(&h),
             i2: interp_coefficients_f32(&f),
@@ -200,11 +200,11 @@ impl Angle32 {
 /// The scratch arrays of the f32 kernel (reused across spans; never cleared).
 #[derive(Clone, Debug, Default)]
 pub struct Buffers {
-    d1h: Vec<f32>,
-    d1l: Vec<f32>,
-    d2h: Vec<f32>,
-    d2l: Vec<f32>,
-    steps: Vec<f32>,
+    d1h: Grow<f32>,
+    d1l: Grow<f32>,
+    d2h: Grow<f32>,
+    d2l: Grow<f32>,
+    steps: Grow<f32>,
 }
 
 impl Buffers {
@@ -217,17 +217,46 @@ impl Buffers {
             &mut self.d2l,
             &mut self.steps,
         ] {
-            v.fill(f32::NAN);
+            v.poison(f32::NAN);
         }
     }
 }
 
-/// `v[..n]`, growing `v` if needed; the old contents are *not* cleared.
-pub fn sized<T: Copy + Default>(v: &mut Vec<T>, n: usize) -> &mut [T] {
-    if v.len() < n {
-        v.resize(n, T::default());
+/// A reusable scratch vector of the kernels: it grows on demand and is
+/// never cleared between spans. [`Grow::poison`] fills its whole capacity,
+/// and every later growth, with a marker (NaN), so that a kernel reading an
+/// entry it did not write in this span — stale or freshly grown — fails
+/// loudly (the dirty-scratch tests).
+#[derive(Clone, Debug, Default)]
+pub struct Grow<T> {
+    v: Vec<T>,
+    fill: Option<T>,
+}
+
+impl<T: Copy + Default> Grow<T> {
+    /// The first `n` entries, growing the vector if needed.
+    #[inline]
+    pub fn sized(&mut self, n: usize) -> &mut [T] {
+        if self.v.len() < n {
+            self.v.resize(n, self.fill.unwrap_or_default());
+        }
+        &mut self.v[..n]
     }
-    &mut v[..n]
+
+    /// Fills the whole capacity with `marker`, and grows with it from now on.
+    pub fn poison(&mut self, marker: T) {
+        let cap = self.v.capacity();
+        self.v.clear();
+        self.v.resize(cap, marker);
+        self.fill = Some(marker);
+    }
+}
+
+impl<T> std::ops::Deref for Grow<T> {
+    type Target = [T];
+    fn deref(&self) -> &[T] {
+        &self.v
+    }
 }
 
 /// Exact `a − b` as `hi + lo`, wrapped into [−P/2, P/2] when `WRAP`.
@@ -608,7 +637,7 @@ fn differences_for<S: Simd, const WRAP: bool>(
             let n = count + w1;
             // The loads reach x[n − 1 + h] = x[count − 1 + 2h]: inside x.
             assert!(n + w1 <= x.len());
-            p.d1h = sized(&mut b.d1h, n + TAIL_PAD).as_mut_ptr();
+            p.d1h = b.d1h.sized(n + TAIL_PAD).as_mut_ptr();
             // First a compact form, checking |D − R| on the way and giving
             // up at the first vector outside: R = 0 for a small D, else
             // R = the span's first D, with the bound on |D − R| lowered to
@@ -627,13 +656,13 @@ fn differences_for<S: Simd, const WRAP: bool>(
             if compact {
                 return Some(reference);
             }
-            p.d1l = sized(&mut b.d1l, n + TAIL_PAD).as_mut_ptr();
+            p.d1l = b.d1l.sized(n + TAIL_PAD).as_mut_ptr();
             // SAFETY: as above, and the stores inside d1l[..n] too.
             for_each_vector!(s, n, |l, i| unsafe { even_body::<_, WRAP>(l, p, w1, w, i) });
         }
         LagMode::HalfFrac | LagMode::BothFrac => {
             let nsteps = x.len() - 1;
-            p.steps = sized(&mut b.steps, nsteps).as_mut_ptr();
+            p.steps = b.steps.sized(nsteps).as_mut_ptr();
             // SAFETY: i + LANES ≤ nsteps: loads end at x[nsteps] (the last
             // sample), stores inside steps[..nsteps] (sized above).
             for_each_vector!(s, nsteps, |l, i| unsafe {
@@ -641,15 +670,25 @@ fn differences_for<S: Simd, const WRAP: bool>(
             });
             // The window starts read x up to i + 2h_whole (+ the steps up to
             // i + reach − 1 when 2h is fractional): inside x when i < count.
+            // Exactly what the SAFETY comment below uses: the interpolation
+            // reads the steps from j − 1 = i + h_whole − 1 (so h_whole ≥ 1)
+            // to i + 2h_whole + 1 (HalfFrac: 2h whole, at least h_whole + 2
+            // past; BothFrac: reach = 2h_whole + 2).
             assert!(
                 count + k.reach <= x.len()
-                    && w2 > w1
-                    && (k.mode == LagMode::HalfFrac || k.reach == w2 + 2)
+                    && w1 >= 1
+                    && match k.mode {
+                        LagMode::HalfFrac => w2 >= w1 + 2 && k.reach == w2,
+                        _ => w2 >= w1 && k.reach == w2 + 2,
+                    },
+                "fractional-lag kernel: h = {w1}, 2h = {w2}, reach {} for {} samples of {count} starts",
+                k.reach,
+                x.len()
             );
-            p.d1h = sized(&mut b.d1h, count + TAIL_PAD).as_mut_ptr();
-            p.d1l = sized(&mut b.d1l, count + TAIL_PAD).as_mut_ptr();
-            p.d2h = sized(&mut b.d2h, count + TAIL_PAD).as_mut_ptr();
-            p.d2l = sized(&mut b.d2l, count + TAIL_PAD).as_mut_ptr();
+            p.d1h = b.d1h.sized(count + TAIL_PAD).as_mut_ptr();
+            p.d1l = b.d1l.sized(count + TAIL_PAD).as_mut_ptr();
+            p.d2h = b.d2h.sized(count + TAIL_PAD).as_mut_ptr();
+            p.d2l = b.d2l.sized(count + TAIL_PAD).as_mut_ptr();
             // SAFETY: i + LANES ≤ count: x reads end at count − 1 + 2h_whole <
             // x.len(); step reads at count + h_whole ≤ nsteps − 1 (HalfFrac: 2h
             // whole ≥ h_whole + 2) or count + 2h_whole ≤ nsteps − 1 (BothFrac:
@@ -726,11 +765,14 @@ impl<'a> View<'a> {
     }
 }
 
-/// One vector of the reduction at `j`: `acc += [y₄·c, y₄·s, y₄², D1 + D2]`,
-/// with the lanes outside `mask` cleared when `MASKED`.
+/// One vector of the reduction at `j`: with `e = y₄ − (a·c + b·s)` (the
+/// residual about the revolution's predictor, see [`span`]),
+/// `acc += [e·c, e·s, e², D1 + D2]`, with the lanes outside `mask` cleared
+/// when `MASKED`.
 ///
 /// # Safety
 /// The four arrays of `v` and the tables readable at `j .. j + LANES`.
+#[allow(clippy::too_many_arguments)]
 #[inline(always)]
 unsafe fn accumulate<S: Simd, const MASKED: bool, const COMPACT: bool>(
     s: S,
@@ -738,6 +780,7 @@ unsafe fn accumulate<S: Simd, const MASKED: bool, const COMPACT: bool>(
     v: &View<'_>,
     c: *const f32,
     sn: *const f32,
+    predictor: (S::V, S::V),
     j: usize,
     mask: S::V,
 ) {
@@ -747,7 +790,7 @@ unsafe fn accumulate<S: Simd, const MASKED: bool, const COMPACT: bool>(
             s.load_ptr(v.d1h.as_ptr().add(j)),
             s.load_ptr(v.d2h.as_ptr().add(j)),
         );
-        let (mut y, mut r) = if COMPACT {
+        let (y, mut r) = if COMPACT {
             (s.sub(h2, h1), s.add(h1, h2))
         } else {
             let (l1, l2) = (
@@ -762,13 +805,15 @@ unsafe fn accumulate<S: Simd, const MASKED: bool, const COMPACT: bool>(
                 s.add(s.add(h1, h2), s.add(l1, l2)),
             )
         };
+        let (cj, sj) = (s.load_ptr(c.add(j)), s.load_ptr(sn.add(j)));
+        let mut e = s.sub(y, s.mul_add(predictor.0, cj, s.mul(predictor.1, sj)));
         if MASKED {
-            y = s.and(y, mask);
+            e = s.and(e, mask);
             r = s.and(r, mask);
         }
-        acc[0] = s.mul_add(y, s.load_ptr(c.add(j)), acc[0]);
-        acc[1] = s.mul_add(y, s.load_ptr(sn.add(j)), acc[1]);
-        acc[2] = s.mul_add(y, y, acc[2]);
+        acc[0] = s.mul_add(e, cj, acc[0]);
+        acc[1] = s.mul_add(e, sj, acc[1]);
+        acc[2] = s.mul_add(e, e, acc[2]);
         acc[3] = s.add(acc[3], r);
     }
 }
@@ -777,11 +822,18 @@ unsafe fn accumulate<S: Simd, const MASKED: bool, const COMPACT: bool>(
 /// from j = 0. The arrays must stay readable one vector past `len`
 /// ([`TAIL_PAD`]; the tables are zero-padded).
 #[inline(always)]
-fn revolution_sums<S: Simd>(s: S, v: &View<'_>, c: &[f32], sn: &[f32], len: usize) -> [f64; 4] {
+fn revolution_sums<S: Simd>(
+    s: S,
+    v: &View<'_>,
+    c: &[f32],
+    sn: &[f32],
+    predictor: [f32; 2],
+    len: usize,
+) -> [f64; 4] {
     if v.compact {
-        revolution_sums_for::<S, true>(s, v, c, sn, len)
+        revolution_sums_for::<S, true>(s, v, c, sn, predictor, len)
     } else {
-        revolution_sums_for::<S, false>(s, v, c, sn, len)
+        revolution_sums_for::<S, false>(s, v, c, sn, predictor, len)
     }
 }
 
@@ -791,8 +843,10 @@ fn revolution_sums_for<S: Simd, const COMPACT: bool>(
     v: &View<'_>,
     c: &[f32],
     sn: &[f32],
+    predictor: [f32; 2],
     len: usize,
 ) -> [f64; 4] {
+    let pv = (s.splat(predictor[0]), s.splat(predictor[1]));
     let padded = len.next_multiple_of(S::LANES);
     assert!(
         padded
@@ -816,8 +870,8 @@ fn revolution_sums_for<S: Simd, const COMPACT: bool>(
         while j + 2 * S::LANES <= block_end && j + 2 * S::LANES <= len {
             // SAFETY: j + 2·LANES ≤ len ≤ every array's length (asserted).
             unsafe {
-                accumulate::<S, false, COMPACT>(s, &mut a, v, cp, sp, j, ones);
-                accumulate::<S, false, COMPACT>(s, &mut b, v, cp, sp, j + S::LANES, ones);
+                accumulate::<S, false, COMPACT>(s, &mut a, v, cp, sp, pv, j, ones);
+                accumulate::<S, false, COMPACT>(s, &mut b, v, cp, sp, pv, j + S::LANES, ones);
             }
             j += 2 * S::LANES;
         }
@@ -827,10 +881,10 @@ fn revolution_sums_for<S: Simd, const COMPACT: bool>(
             // MASK[16 − r .. 16 − r + LANES] lies inside MASK (LANES ≤ 16).
             unsafe {
                 if rem >= S::LANES {
-                    accumulate::<S, false, COMPACT>(s, &mut a, v, cp, sp, j, ones);
+                    accumulate::<S, false, COMPACT>(s, &mut a, v, cp, sp, pv, j, ones);
                 } else {
                     let m = s.load_ptr(MASK.as_ptr().add(16 - rem).cast::<f32>());
-                    accumulate::<S, true, COMPACT>(s, &mut a, v, cp, sp, j, m);
+                    accumulate::<S, true, COMPACT>(s, &mut a, v, cp, sp, pv, j, m);
                 }
             }
             j += S::LANES;
@@ -871,28 +925,58 @@ pub fn span<S: Simd>(
     let finite = compact || all_finite(s, x);
     let view = View::new(k, b, compact);
     let mut rotation = Rotation::default();
-    for rev in revs {
+    let q = 0.25 * k.scale;
+    // The quarter-phase picks (rad), NaN where the instant is not in the data.
+    let picks_of = |rev: &Revolution| {
+        rev.picks.map(|p| match p {
+            Some(p) => {
+                let a = q * view.y4(p.sample - base);
+                phase::interpolate_pick(&p, a, || q * view.y4(p.sample + 1 - base))
+            }
+            None => f64::NAN,
+        })
+    };
+    for (r, rev) in revs.iter().enumerate() {
+        let picks = picks_of(rev);
+        // The predictor the sums are taken about ([`super::finish`]): y ≈
+        // C cos φ + S sin φ with C, S from the picks (C = y(0) = −y(π),
+        // S = y(π/2) = −y(3π/2)); a component whose picks fall outside a
+        // partial revolution is borrowed from a neighbour in the span. Its
+        // accuracy only decides how small the f32 sums' error is.
+        let mut cs = predictor(&picks);
+        if cs.iter().any(|x| !x.is_finite()) {
+            for other in [r + 1, r.wrapping_sub(1)] {
+                if let Some(o) = revs.get(other) {
+                    let borrowed = predictor(&picks_of(o));
+                    for (x, y) in cs.iter_mut().zip(borrowed) {
+                        if !x.is_finite() {
+                            *x = y;
+                        }
+                    }
+                }
+            }
+        }
+        let [c_p, s_p] = cs.map(|x| if x.is_finite() { x / q } else { 0.0 });
+        // Into the table's frame: φ = a_j + δ.
+        let (sd, cd) = rotation.of(table, rev);
+        let ab = [(c_p * cd + s_p * sd) as f32, (s_p * cd - c_p * sd) as f32];
+        let ab = if ab.iter().all(|x| x.is_finite()) {
+            ab
+        } else {
+            [0.0; 2]
+        };
         let o = rev.start - base;
         let mut sums = revolution_sums(
             s,
             &view.at(o),
-            &table.cos32,
-            &table.sin32,
+            table.cos32(),
+            table.sin32(),
+            ab,
             rev.end - rev.start,
         );
         sums[3] += twice_offset * (rev.end - rev.start) as f64;
-        let mut st = table.finish(rev, sums, k.scale, &mut rotation);
-        let q = 0.25 * k.scale;
-        for (pick, p) in st.picks.iter_mut().zip(&rev.picks) {
-            if let Some(p) = p {
-                let a = q * view.y4(p.sample - base);
-                *pick = if p.frac == 0.0 {
-                    a
-                } else {
-                    a + p.frac * (q * view.y4(p.sample + 1 - base) - a)
-                };
-            }
-        }
+        let mut st = super::finish(table, rev, sums, k.scale, &mut rotation, ab);
+        st.picks = picks;
         if !finite {
             let (lo, hi) = rev.footprint;
             st.invalid = x[lo - base..=hi - base]
@@ -901,5 +985,77 @@ pub fn span<S: Simd>(
                 .count() as u64;
         }
         out.push(rev, st);
+    }
+}
+
+/// `[C, S]` from the quarter-phase picks `[y(0), y(π/2), y(π), y(3π/2)]`:
+/// the mean of those available (`C = y(0) = −y(π)`), NaN where neither is
+/// (a non-finite pick counts as unavailable).
+fn predictor(picks: &[f64; 4]) -> [f64; 2] {
+    let mean = |a: f64, b: f64| match (!a.is_finite(), !b.is_finite()) {
+        (false, false) => 0.5 * (a - b),
+        (false, true) => a,
+        (true, false) => -b,
+        (true, true) => f64::NAN,
+    };
+    [mean(picks[0], picks[2]), mean(picks[1], picks[3])]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::manifest::{GyroEntry, Quantity};
+
+    fn kernel(rotation_hz: f64) -> (Angle32, Plan) {
+        let g = GyroEntry {
+            name: "g".into(),
+            rotation_hz,
+            phase0_deg: 0.0,
+        };
+        let plan = Plan::new(&g, 100.0, 1000, Quantity::Angle).unwrap();
+        (Angle32::new(&plan, None, 1.0), plan)
+    }
+
+    #[test]
+    fn fractional_lags_from_a_plan_pass_the_kernel_asserts() {
+        // n = 51 (h fractional, 2h whole) and n = 50.6 (both fractional).
+        for rate in [100.0 / 51.0, 100.0 / 50.6] {
+            let (k, _) = kernel(rate);
+            let x = vec![0.5f32; 400];
+            let count = x.len() - k.reach;
+            assert_eq!(
+                differences(Scalar, &k, &x, count, &mut Buffers::default()),
+                None
+            );
+        }
+    }
+
+    /// The former hole: the half-fractional path read the steps up to
+    /// i + 2h_whole + 1 assuming 2h_whole ≥ h_whole + 2, but asserted only
+    /// 2h_whole > h_whole. Kernel parameters that break the assumption (no
+    /// plan can make them: its fields are private) must panic, not read
+    /// out of bounds.
+    #[test]
+    #[should_panic(expected = "fractional-lag kernel")]
+    fn a_half_fractional_kernel_with_2h_too_close_to_h_panics() {
+        let (mut k, _) = kernel(100.0 / 51.0);
+        assert_eq!(k.mode, LagMode::HalfFrac);
+        k.w2 = k.w1 + 1;
+        k.reach = k.w2;
+        let x = vec![0.5f32; 400];
+        let count = x.len() - k.reach;
+        differences(Scalar, &k, &x, count, &mut Buffers::default());
+    }
+
+    /// The other: the interpolation reads the step at j − 1 = i + h_whole − 1.
+    #[test]
+    #[should_panic(expected = "fractional-lag kernel")]
+    fn a_fractional_kernel_with_a_zero_whole_half_lag_panics() {
+        let (mut k, _) = kernel(100.0 / 50.6);
+        assert_eq!(k.mode, LagMode::BothFrac);
+        k.w1 = 0;
+        let x = vec![0.5f32; 400];
+        let count = x.len() - k.reach;
+        differences(Scalar, &k, &x, count, &mut Buffers::default());
     }
 }

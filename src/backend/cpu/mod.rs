@@ -10,7 +10,8 @@
 //!   benchmarked one): exact wrapped first differences as f32 pairs.
 //! - [`wide`]: the f64 kernel for every other input (`<f8 <i4 <i2` angles,
 //!   rate and delta-angle input).
-//! - [`tables`]: host f64 phase tables and the rotation into [`RevStats`].
+//! - the weights and their rotation into [`RevStats`] come from the host
+//!   [`crate::phase`] module, shared with the other backends and the solve.
 //!
 //! # Work split
 //! Each gyro's revolutions are cut into tasks of about [`TASK_STARTS`]
@@ -26,34 +27,31 @@
 //! scratch per worker is bounded by the span and segment sizes, independent
 //! of the recording's length; the output is the only thing that grows.
 
-pub mod angle32;
-pub mod dispatch;
-pub mod simd;
-pub mod tables;
-pub mod wide;
+pub(crate) mod angle32;
+mod dispatch;
+pub(crate) mod simd;
+mod wide;
 
-use std::mem::MaybeUninit;
 use std::ops::Range;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use rayon::prelude::*;
 
-use super::Backend;
+use super::{Backend, BackendInfo, StatsSink, StatsWriter};
 use crate::error::{Error, Result};
-use crate::manifest::{Quantity, Site};
-use crate::memory::GyroMajor;
+use crate::manifest::Quantity;
 use crate::npy::Samples;
+use crate::phase::{PhaseTable, Rotation};
 use crate::plan::{Plan, Revolution};
 use crate::progress::Progress;
 use crate::recording::Channel;
-use crate::solve::{RevolutionRow, RowMaker};
 use crate::stats::RevStats;
 
+pub use angle32::COMPACT_LIMIT_RAD;
 pub use dispatch::SimdPath;
 
-use angle32::{Angle32, sized};
+use angle32::{Angle32, Grow};
 use simd::Simd;
-use tables::PhaseTable;
 use wide::Wide;
 
 /// Window starts per rayon task (per gyro).
@@ -122,143 +120,103 @@ impl CpuBackend {
         plan: &Plan,
         scratch: &mut Scratch,
     ) -> Result<Vec<RevStats>> {
-        let jobs = [Job::new(*channel, plan)?];
-        let tasks = tasks(&jobs);
-        let mut outputs = Outputs::new(&jobs);
-        let mut full = true;
-        for (task, mut sinks) in tasks.iter().zip(outputs.sinks(&jobs, &tasks)) {
-            dispatch::run(self.path, &jobs, task, scratch, &mut sinks);
-            full &= sinks.iter().all(Sink::is_full);
-        }
-        Ok(outputs.finish(&jobs, full).pop().unwrap_or_default())
+        let plans = std::slice::from_ref(plan);
+        let mut all = crate::backend::sink::collect(plans, |sink| {
+            let jobs = [Job::new(*channel, plan)?];
+            let tasks = tasks(&jobs);
+            let mut sinks = task_sinks(sink, &tasks)?;
+            for (task, sinks) in tasks.iter().zip(&mut sinks) {
+                dispatch::run(self.path, &jobs, task, scratch, sinks);
+            }
+            Ok(())
+        })?;
+        Ok(all.pop().unwrap_or_default())
     }
 }
 
-/// Where a task writes its results: its part of the final per-gyro
-/// vectors, filled in order (no intermediate vectors, no copies) — either
-/// the statistics themselves or, for [`Backend::all_revolution_rows`], the
-/// solved rows, made as each revolution's statistics are.
+/// Where a task writes its results: the caller's writer for its part.
 pub struct Sink<'a> {
-    slots: Slots<'a>,
-    filled: usize,
+    writer: Box<dyn StatsWriter + 'a>,
 }
 
-enum Slots<'a> {
-    Stats(&'a mut [MaybeUninit<RevStats>]),
-    Rows(&'a mut [MaybeUninit<RevolutionRow>], &'a RowMaker),
-}
-
-impl<'a> Sink<'a> {
-    /// Writes the next revolution's statistics (panics past the end); `rev`
-    /// is that revolution.
+impl Sink<'_> {
+    /// Writes the next revolution's statistics (panics past the part's
+    /// end); `rev` is that revolution.
     #[inline]
     pub fn push(&mut self, rev: &Revolution, st: RevStats) {
-        match &mut self.slots {
-            Slots::Stats(s) => {
-                s[self.filled].write(st);
-            }
-            Slots::Rows(s, maker) => {
-                s[self.filled].write(maker.row(rev.index, rev.phase_zero, rev.complete, &st));
-            }
-        }
-        self.filled += 1;
-    }
-
-    /// Whether every slot was written.
-    fn is_full(&self) -> bool {
-        self.filled
-            == match &self.slots {
-                Slots::Stats(s) => s.len(),
-                Slots::Rows(s, _) => s.len(),
-            }
+        self.writer.push(rev, &st);
     }
 }
 
-/// A gyro's index and some of its slots.
-type GyroSlots<'a, T> = (usize, &'a mut [MaybeUninit<T>]);
-
-/// Cuts each gyro's slots (`per_gyro[g]`, one per revolution) into the
-/// slots of every task, in task order, each with its gyro (tasks cover each
-/// gyro's revolutions in order, each exactly once).
-fn task_slots<'a, T>(
-    mut per_gyro: Vec<&'a mut [MaybeUninit<T>]>,
-    tasks: &[Task],
-) -> Vec<Vec<GyroSlots<'a, T>>> {
-    let mut take = |g: usize, n: usize| {
-        let (head, tail) = std::mem::take(&mut per_gyro[g]).split_at_mut(n);
-        per_gyro[g] = tail;
-        (g, head)
-    };
-    tasks
+/// The sinks of every task, in task order, from `sink`'s writers: one part
+/// per gyro of a task, each gyro's parts in revolution order (tasks cover
+/// each gyro's revolutions in order, each exactly once).
+fn task_sinks<'a>(sink: &'a mut dyn StatsSink, tasks: &[Task]) -> Result<Vec<Vec<Sink<'a>>>> {
+    let parts: Vec<(usize, usize)> = tasks
         .iter()
-        .map(|t| match t {
-            Task::Single { gyro, revs } => vec![take(*gyro, revs.len())],
-            Task::Group { gyros, revs } => gyros
-                .clone()
-                .zip(revs)
-                .map(|(g, r)| take(g, r.len()))
-                .collect(),
+        .flat_map(|t| match t {
+            Task::Single { gyro, revs } => vec![(*gyro, revs.len())],
+            Task::Group { gyros, revs } => {
+                gyros.clone().zip(revs.iter().map(|r| r.len())).collect()
+            }
         })
-        .collect()
-}
-
-/// The empty sinks of every task, in task order ([`task_slots`]), each
-/// gyro's slots wrapped by `slots(gyro, slots)`.
-fn task_sinks<'a, T>(
-    per_gyro: Vec<&'a mut [MaybeUninit<T>]>,
-    tasks: &[Task],
-    slots: impl Fn(usize, &'a mut [MaybeUninit<T>]) -> Slots<'a>,
-) -> Vec<Vec<Sink<'a>>> {
-    task_slots(per_gyro, tasks)
-        .into_iter()
+        .collect();
+    let mut writers = sink.writers(&parts)?.into_iter();
+    Ok(tasks
+        .iter()
         .map(|t| {
-            t.into_iter()
-                .map(|(g, s)| Sink {
-                    slots: slots(g, s),
-                    filled: 0,
-                })
+            let n = match t {
+                Task::Single { .. } => 1,
+                Task::Group { gyros, .. } => gyros.len(),
+            };
+            (&mut writers)
+                .take(n)
+                .map(|writer| Sink { writer })
                 .collect()
         })
-        .collect()
+        .collect())
 }
 
-/// Per gyro, vectors with room for every revolution's statistics.
-struct Outputs {
-    vecs: Vec<Vec<RevStats>>,
-}
-
-impl Outputs {
-    fn new(jobs: &[Job<'_>]) -> Outputs {
-        Outputs {
-            vecs: jobs
-                .iter()
-                .map(|j| crate::memory::large_vec(j.plan.revolutions.len()))
-                .collect(),
-        }
-    }
-
-    /// The sinks of every task, in task order.
-    fn sinks<'a>(&'a mut self, jobs: &[Job<'_>], tasks: &[Task]) -> Vec<Vec<Sink<'a>>> {
-        let per_gyro = self
-            .vecs
-            .iter_mut()
-            .zip(jobs)
-            .map(|(v, j)| &mut v.spare_capacity_mut()[..j.plan.revolutions.len()])
-            .collect();
-        task_sinks(per_gyro, tasks, |_, s| Slots::Stats(s))
-    }
-
-    /// The vectors, once every sink is full.
-    fn finish(mut self, jobs: &[Job<'_>], all_full: bool) -> Vec<Vec<RevStats>> {
-        assert!(all_full, "cpu backend: a task left revolutions unwritten");
-        for (v, j) in self.vecs.iter_mut().zip(jobs) {
-            // SAFETY: the tasks' sinks partition each vector's first
-            // `revolutions.len()` spare slots (`sinks`), and every sink was
-            // filled completely (asserted above), so all of them are
-            // initialised `RevStats` (a `Copy` type with no invariants).
-            unsafe { v.set_len(j.plan.revolutions.len()) };
-        }
-        self.vecs
+/// A revolution's [`RevStats`] from a kernel's table-weighted sums about a
+/// predictor, `k = [Σ e·c_j, Σ e·s_j, Σ e², Σ (θ(t+2h) − θ(t))]` with
+/// `e = y₄ − (a·c_j + b·s_j)`, `y₄ = 4·y` in the kernel's unit (`scale`
+/// converts that unit to radians), `(c_j, s_j)` the f32 weights and
+/// `predictor = [a, b]`; picks NaN and no invalid samples, for the kernel to
+/// fill in.
+///
+/// The sums of `y₄` itself follow exactly (in f64) from those of `e`:
+/// `Σy₄·c = Σe·c + a·Σc² + b·Σcs`, `Σy₄·s = Σe·s + a·Σcs + b·Σs²`,
+/// `Σy₄² = Σe² + 2a·Σe·c + 2b·Σe·s + a²Σc² + 2ab·Σcs + b²Σs²`. Why: the fit
+/// residual is `√((Σy² − fitted)/n)`, a difference that cancels almost
+/// completely for a good fit, so an error of ε relative in f32 sums of `y`
+/// itself leaves `√(ε·Σy²/n)` in it — 0.03 µrad for a 300 µrad tilt. Summed
+/// about a predictor close to the fit (the revolution's own quarter-phase
+/// picks, [`angle32::span`]), the f32 sums carry ε of `e`, a thousand times
+/// smaller, and every sum still refers to the same values `y₄ = e + a·c + b·s`,
+/// so the Pythagorean identity behind the residual holds to f64 rounding.
+#[inline]
+pub(crate) fn finish(
+    table: &PhaseTable,
+    rev: &Revolution,
+    k: [f64; 4],
+    scale: f64,
+    rotation: &mut Rotation,
+    predictor: [f32; 2],
+) -> RevStats {
+    let (a, b) = (f64::from(predictor[0]), f64::from(predictor[1]));
+    let [cc, ss, cs] = table.sums32(rev.end - rev.start);
+    let yc = k[0] + a * cc + b * cs;
+    let ys = k[1] + a * cs + b * ss;
+    let y2 = k[2] + 2.0 * (a * k[0] + b * k[1]) + a * a * cc + 2.0 * a * b * cs + b * b * ss;
+    let q = 0.25 * scale;
+    let [sum_y_cos, sum_y_sin] = PhaseTable::rotate([q * yc, q * ys], rotation.of(table, rev));
+    RevStats {
+        sum_y_cos,
+        sum_y_sin,
+        sum_y2: q * q * y2,
+        picks: [f64::NAN; 4],
+        rate_sum: scale * k[3],
+        invalid: 0,
     }
 }
 
@@ -267,7 +225,7 @@ impl Outputs {
 pub struct Scratch {
     narrow: angle32::Buffers,
     wide: wide::Buffers,
-    transposed: Vec<f32>,
+    transposed: Grow<f32>,
     /// The revolutions of the span at hand.
     revs: Vec<Revolution>,
 }
@@ -282,7 +240,7 @@ impl Scratch {
     pub fn poison(&mut self) {
         self.narrow.poison();
         self.wide.poison();
-        self.transposed.fill(f32::NAN);
+        self.transposed.poison(f32::NAN);
     }
 }
 
@@ -303,12 +261,11 @@ pub(crate) struct Job<'a> {
 
 impl<'a> Job<'a> {
     fn new(channel: Channel<'a>, plan: &'a Plan) -> Result<Job<'a>> {
-        if channel.len != plan.len {
-            return Err(Error::Usage(format!(
-                "cpu backend: gyro {} has {} samples but its plan was made for {}",
-                channel.index, channel.len, plan.len
-            )));
-        }
+        super::check_jobs(
+            "cpu",
+            std::slice::from_ref(&channel),
+            std::slice::from_ref(plan),
+        )?;
         let kernel = match (channel.samples, channel.quantity) {
             (Samples::F32(_), Quantity::Angle) => Kernel::Narrow(Angle32::new(
                 plan,
@@ -347,7 +304,7 @@ impl Task {
     fn window_starts(&self, jobs: &[Job<'_>]) -> u64 {
         let count = |g: usize, r: &Range<usize>| match (r.clone().next(), r.clone().last()) {
             (Some(a), Some(b)) => {
-                let revs = &jobs[g].plan.revolutions;
+                let revs = &jobs[g].plan.revolutions();
                 (revs.get(b).end - revs.get(a).start) as u64
             }
             _ => 0,
@@ -375,10 +332,14 @@ fn tasks(jobs: &[Job<'_>]) -> Vec<Task> {
             {
                 e += 1;
             }
-            let len = jobs[g..e].iter().map(|j| j.plan.len).max().unwrap_or(0);
+            let len = jobs[g..e]
+                .iter()
+                .map(|j| j.plan.channel_len())
+                .max()
+                .unwrap_or(0);
             let reach = jobs[g..e]
                 .iter()
-                .map(|j| j.plan.samples_per_revolution.ceil() as usize)
+                .map(|j| j.plan.samples_per_revolution().ceil() as usize)
                 .max()
                 .unwrap_or(0);
             let rows = SEGMENT_ROWS.max(4 * reach);
@@ -388,7 +349,7 @@ fn tasks(jobs: &[Job<'_>]) -> Vec<Task> {
                 let revs: Vec<Range<usize>> = jobs[g..e]
                     .iter()
                     .map(|j| {
-                        let r = &j.plan.revolutions;
+                        let r = j.plan.revolutions();
                         r.partition_point(|v| v.start < t0)..r.partition_point(|v| v.start < t1)
                     })
                     .collect();
@@ -399,7 +360,7 @@ fn tasks(jobs: &[Job<'_>]) -> Vec<Task> {
             }
             g = e;
         } else {
-            let revs = &jobs[g].plan.revolutions;
+            let revs = &jobs[g].plan.revolutions();
             let mut r = 0;
             while r < revs.len() {
                 // Revolutions are in order: binary search, so that cutting
@@ -429,11 +390,11 @@ fn next_span(
     end: usize,
     out: &mut Vec<Revolution>,
 ) -> (usize, (usize, usize)) {
-    let all = &plan.revolutions;
+    let all = plan.revolutions();
     // At least four revolutions per span for long ones, so the h halo of
     // the difference arrays costs ≤ 1/8 of the work; sixteen while the span
     // stays within L2 (2·64 Ki f32 of samples and differences), ≤ 1/32.
-    let h = plan.half.whole;
+    let h = plan.half().whole();
     let target = SPAN_STARTS.max(8 * h).max((32 * h).min(1 << 16));
     out.clear();
     let head = all.get(r);
@@ -488,7 +449,7 @@ fn run_task<S: Simd>(
                         let x: &[f32] = if ch.stride == 1 {
                             &all[ch.offset + lo..=ch.offset + hi]
                         } else {
-                            let x = sized(&mut sc.transposed, hi - lo + 1);
+                            let x = sc.transposed.sized(hi - lo + 1);
                             for (k, v) in x.iter_mut().enumerate() {
                                 *v = all[ch.offset + (lo + k) * ch.stride];
                             }
@@ -517,7 +478,7 @@ fn run_task<S: Simd>(
             let mut rows_hi = 0;
             for (g, r) in gyros.clone().zip(revs) {
                 if let (Some(a), Some(b)) = (r.clone().next(), r.clone().last()) {
-                    let all = &jobs[g].plan.revolutions;
+                    let all = &jobs[g].plan.revolutions();
                     rows_lo = rows_lo.min(all.get(a).footprint.0);
                     rows_hi = rows_hi.max(all.get(b).footprint.1);
                 }
@@ -529,7 +490,7 @@ fn run_task<S: Simd>(
                 unreachable!("groups are only made of f32 channels")
             };
             let stride = first.stride;
-            let t = sized(&mut sc.transposed, n * width);
+            let t = sc.transposed.sized(n * width);
             // Blocked transpose: blocks of TRANSPOSE_ROWS rows (their `width`
             // gyros are one 64-byte line per row, 8 KiB per block: L1) are
             // read once from memory, then copied out column by column into
@@ -588,70 +549,43 @@ fn run_task<S: Simd>(
 }
 
 impl Backend for CpuBackend {
-    fn name(&self) -> &'static str {
-        "cpu"
+    fn info(&self) -> BackendInfo {
+        BackendInfo {
+            name: "cpu",
+            detail: format!(
+                "cpu: {}{}, rayon {} threads",
+                self.path.detail(),
+                if self.forced { " (forced)" } else { "" },
+                rayon::current_num_threads()
+            ),
+            simd_path: Some(self.path.name()),
+            adapter: None,
+            why: if self.forced {
+                format!("forced by {}", dispatch::ENV)
+            } else {
+                "the fastest path this CPU runs (detected at run time)".into()
+            },
+        }
     }
 
-    fn describe(&self) -> String {
-        format!(
-            "cpu: {}{}, rayon {} threads",
-            self.path.detail(),
-            if self.forced { " (forced)" } else { "" },
-            rayon::current_num_threads()
-        )
-    }
-
-    fn revolution_stats(&self, channel: &Channel<'_>, plan: &Plan) -> Result<Vec<RevStats>> {
-        super::one_channel_via_all(self, channel, plan)
-    }
-
-    fn all_revolution_stats(
+    fn stream(
         &self,
         channels: &[Channel<'_>],
         plans: &[Plan],
+        sink: &mut dyn StatsSink,
         progress: &Progress,
-    ) -> Result<Vec<Vec<RevStats>>> {
+    ) -> Result<()> {
         let jobs = jobs(channels, plans)?;
         let tasks = tasks(&jobs);
-        let mut outputs = Outputs::new(&jobs);
-        let sinks = outputs.sinks(&jobs, &tasks);
-        let full = self.run_tasks(&jobs, &tasks, sinks, progress);
-        Ok(outputs.finish(&jobs, full))
-    }
-
-    fn all_revolution_rows(
-        &self,
-        channels: &[Channel<'_>],
-        plans: &[Plan],
-        site: Option<&Site>,
-        progress: &Progress,
-    ) -> Result<(Vec<RevolutionRow>, Vec<Range<usize>>)> {
-        let jobs = jobs(channels, plans)?;
-        let tasks = tasks(&jobs);
-        let makers: Vec<RowMaker> = plans
-            .iter()
-            .enumerate()
-            .map(|(g, p)| RowMaker::new(g as u32, p, site))
-            .collect();
-        let mut table = GyroMajor::new(plans.iter().map(|p| p.revolutions.len()));
-        let sinks = task_sinks(table.slots(), &tasks, |g, s| Slots::Rows(s, &makers[g]));
-        let full = self.run_tasks(&jobs, &tasks, sinks, progress);
-        assert!(full, "cpu backend: a task left revolutions unwritten");
-        // SAFETY: the tasks' sinks partition every gyro's slots
-        // (`task_slots`), and every sink was filled completely (asserted).
-        Ok(unsafe { table.assume_written() })
+        let sinks = task_sinks(sink, &tasks)?;
+        self.run_tasks(&jobs, &tasks, sinks, progress);
+        Ok(())
     }
 }
 
 /// The jobs of `channels` with `plans`.
 fn jobs<'a>(channels: &[Channel<'a>], plans: &'a [Plan]) -> Result<Vec<Job<'a>>> {
-    if channels.len() != plans.len() {
-        return Err(Error::Usage(format!(
-            "cpu backend: {} channels but {} plans",
-            channels.len(),
-            plans.len()
-        )));
-    }
+    super::check_jobs("cpu", channels, plans)?;
     channels
         .iter()
         .zip(plans)
@@ -660,15 +594,14 @@ fn jobs<'a>(channels: &[Channel<'a>], plans: &'a [Plan]) -> Result<Vec<Job<'a>>>
 }
 
 impl CpuBackend {
-    /// Runs every task on the rayon pool into its sinks; returns whether
-    /// every sink was filled.
+    /// Runs every task on the rayon pool into its sinks.
     fn run_tasks(
         &self,
         jobs: &[Job<'_>],
         tasks: &[Task],
         sinks: Vec<Vec<Sink<'_>>>,
         progress: &Progress,
-    ) -> bool {
+    ) {
         let total: u64 = jobs.iter().map(|j| j.channel.bytes()).sum();
         let shares: Vec<u64> = tasks.iter().map(|t| t.window_starts(jobs)).collect();
         let starts: u64 = shares.iter().sum::<u64>().max(1);
@@ -680,17 +613,13 @@ impl CpuBackend {
             .zip(sinks)
             .map(|((t, share), sinks)| (t, share, sinks))
             .collect();
-        let full = work
-            .into_par_iter()
-            .map_init(Scratch::new, |sc, (task, share, mut sinks)| {
+        work.into_par_iter()
+            .for_each_init(Scratch::new, |sc, (task, share, mut sinks)| {
                 dispatch::run(path, jobs, task, sc, &mut sinks);
                 let share = share * total / starts;
                 done.fetch_add(share, Ordering::Relaxed);
                 progress.advance(share);
-                sinks.iter().all(Sink::is_full)
-            })
-            .reduce(|| true, |a, b| a && b);
+            });
         progress.advance(total.saturating_sub(done.load(Ordering::Relaxed)));
-        full
     }
 }

@@ -22,8 +22,6 @@ pub trait Simd: Copy {
     fn splat(self, x: f32) -> Self::V;
     /// Loads `s[..LANES]` (panics if `s` is shorter).
     fn load(self, s: &[f32]) -> Self::V;
-    /// Stores into `s[..LANES]` (panics if `s` is shorter).
-    fn store(self, s: &mut [f32], v: Self::V);
     /// Loads `LANES` values from `p`.
     ///
     /// # Safety
@@ -120,10 +118,6 @@ impl Simd for Scalar {
         s[0]
     }
     #[inline(always)]
-    fn store(self, s: &mut [f32], v: f32) {
-        s[0] = v;
-    }
-    #[inline(always)]
     unsafe fn load_ptr(self, p: *const f32) -> f32 {
         // SAFETY: the caller guarantees `p` is readable.
         unsafe { *p }
@@ -187,10 +181,6 @@ impl Simd for Portable {
         let mut v = [0.0; PL];
         v.copy_from_slice(&s[..PL]);
         v
-    }
-    #[inline(always)]
-    fn store(self, s: &mut [f32], v: Self::V) {
-        s[..PL].copy_from_slice(&v);
     }
     #[inline(always)]
     unsafe fn load_ptr(self, p: *const f32) -> Self::V {
@@ -282,12 +272,6 @@ mod x86 {
             // SAFETY: `s` holds 8 f32 (checked by the slice above); the load
             // is unaligned; the token proves AVX is available.
             unsafe { _mm256_loadu_ps(s.as_ptr()) }
-        }
-        #[inline(always)]
-        fn store(self, s: &mut [f32], v: __m256) {
-            let s = &mut s[..8];
-            // SAFETY: `s` holds 8 writable f32; unaligned store; AVX detected.
-            unsafe { _mm256_storeu_ps(s.as_mut_ptr(), v) }
         }
         #[inline(always)]
         unsafe fn load_ptr(self, p: *const f32) -> __m256 {
@@ -429,12 +413,6 @@ mod x86 {
             let s = &s[..16];
             // SAFETY: `s` holds 16 f32 (checked above); unaligned load; AVX-512F detected.
             unsafe { _mm512_loadu_ps(s.as_ptr()) }
-        }
-        #[inline(always)]
-        fn store(self, s: &mut [f32], v: __m512) {
-            let s = &mut s[..16];
-            // SAFETY: `s` holds 16 writable f32; unaligned store; AVX-512F detected.
-            unsafe { _mm512_storeu_ps(s.as_mut_ptr(), v) }
         }
         #[inline(always)]
         unsafe fn load_ptr(self, p: *const f32) -> __m512 {

@@ -17,10 +17,10 @@
 //! A non-finite sample contributes a zero step, as in the reference.
 
 use super::Sink;
-use super::angle32::{LagMode, interp_coefficients, sized};
-use super::tables::{PhaseTable, Rotation};
+use super::angle32::{Grow, LagMode, interp_coefficients};
 use crate::manifest::Quantity;
 use crate::npy::Samples;
+use crate::phase::{self, PhaseTable, Rotation};
 use crate::plan::{Plan, Revolution};
 use crate::recording::Channel;
 
@@ -51,11 +51,11 @@ pub struct Wide {
 impl Wide {
     /// The kernel parameters for `channel` and `plan`.
     pub fn new(plan: &Plan, channel: &Channel<'_>) -> Wide {
-        let (h, f) = (plan.half, plan.full);
+        let (h, f) = (plan.half(), plan.full());
         let mode = LagMode::of(plan);
         Wide {
-            w1: h.whole,
-            w2: f.whole,
+            w1: h.whole(),
+            w2: f.whole(),
             mode,
             i1: interp_coefficients(&h),
             i2: interp_coefficients(&f),
@@ -65,7 +65,7 @@ impl Wide {
             },
             quantity: channel.quantity,
             scale: channel.scale_to_rad,
-            dt: 1.0 / plan.sample_rate_hz,
+            dt: 1.0 / plan.sample_rate_hz(),
             reach: f.reach(),
         }
     }
@@ -74,20 +74,20 @@ impl Wide {
 /// The scratch arrays of the f64 kernel (reused; never cleared).
 #[derive(Clone, Debug, Default)]
 pub struct Buffers {
-    x: Vec<f64>,
-    d1: Vec<f64>,
-    d2: Vec<f64>,
-    steps: Vec<f64>,
-    invalid: Vec<u64>,
+    x: Grow<f64>,
+    d1: Grow<f64>,
+    d2: Grow<f64>,
+    steps: Grow<f64>,
+    invalid: Grow<u64>,
 }
 
 impl Buffers {
     /// Fills every buffer with NaN (the dirty-scratch tests).
     pub fn poison(&mut self) {
         for v in [&mut self.x, &mut self.d1, &mut self.d2, &mut self.steps] {
-            v.fill(f64::NAN);
+            v.poison(f64::NAN);
         }
-        self.invalid.fill(u64::MAX);
+        self.invalid.poison(u64::MAX);
     }
 }
 
@@ -143,10 +143,10 @@ pub fn span(
     b: &mut Buffers,
     out: &mut Sink<'_>,
 ) {
-    let x = sized(&mut b.x, len);
+    let x = b.x.sized(len);
     read_f64(channel, base, x);
     let finite = x.iter().all(|v| v.is_finite());
-    let invalid = sized(&mut b.invalid, revs.len());
+    let invalid = b.invalid.sized(revs.len());
     for (inv, rev) in invalid.iter_mut().zip(revs) {
         let (lo, hi) = rev.footprint;
         *inv = if finite {
@@ -190,13 +190,13 @@ pub fn span(
     let (w1, w2, period) = (k.w1, k.w2, k.wrap);
     match k.mode {
         LagMode::Even => {
-            let d1 = sized(&mut b.d1, count + w1);
+            let d1 = b.d1.sized(count + w1);
             for (i, d) in d1.iter_mut().enumerate() {
                 *d = wrap(x[i + w1] - x[i], period);
             }
         }
         LagMode::HalfFrac | LagMode::BothFrac => {
-            let steps = sized(&mut b.steps, len - 1);
+            let steps = b.steps.sized(len - 1);
             for (i, s) in steps.iter_mut().enumerate() {
                 *s = wrap(x[i + 1] - x[i], period);
             }
@@ -204,8 +204,8 @@ pub fn span(
             let interp =
                 |c: [f64; 3], j: usize| c[0] * steps[j - 1] + c[1] * steps[j] + c[2] * steps[j + 1];
             let full_frac = k.mode == LagMode::BothFrac;
-            let d1 = sized(&mut b.d1, count);
-            let d2 = sized(&mut b.d2, count);
+            let d1 = b.d1.sized(count);
+            let d2 = b.d2.sized(count);
             for (i, (d1, d2)) in d1.iter_mut().zip(d2.iter_mut()).enumerate() {
                 let u1 = interp(k.i1, i + w1);
                 let u2 = if full_frac { interp(k.i2, i + w2) } else { 0.0 };
@@ -225,7 +225,7 @@ pub fn span(
         let o = rev.start - base;
         let n = rev.end - rev.start;
         let (d1, d2) = (&d1[o..o + n], &d2[o..o + n]);
-        let (c, sn) = (&table.cos64[..n], &table.sin64[..n]);
+        let (c, sn) = (&table.cos64()[..n], &table.sin64()[..n]);
         let mut acc = [[0.0f64; L]; 4];
         let body = n - n % L;
         for j in (0..body).step_by(L) {
@@ -246,15 +246,11 @@ pub fn span(
             sums[2] += y * y;
             sums[3] += d1[j] + d2[j];
         }
-        let mut st = table.finish(rev, sums, scale, &mut rotation);
+        let mut st = super::finish(table, rev, sums, scale, &mut rotation, [0.0; 2]);
         for (pick, p) in st.picks.iter_mut().zip(&rev.picks) {
             if let Some(p) = p {
                 let a = q * y4(p.sample - base);
-                *pick = if p.frac == 0.0 {
-                    a
-                } else {
-                    a + p.frac * (q * y4(p.sample + 1 - base) - a)
-                };
+                *pick = phase::interpolate_pick(p, a, || q * y4(p.sample + 1 - base));
             }
         }
         st.invalid = inv;

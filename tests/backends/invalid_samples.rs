@@ -62,8 +62,10 @@ fn nan_invalidates_only_the_revolutions_that_read_it() {
                 let (rows, st) = stats(&dirty);
                 let ctx = format!("{quantity:?} rate {rate} wrap {wrap}, {bad} at {bad_at}");
                 let mut hit = 0;
-                for ((r, b), (s, rev)) in
-                    rows.iter().zip(&base).zip(st.iter().zip(&plan.revolutions))
+                for ((r, b), (s, rev)) in rows
+                    .iter()
+                    .zip(&base)
+                    .zip(st.iter().zip(plan.revolutions()))
                 {
                     let touches = (rev.footprint.0..=rev.footprint.1).contains(&bad_at);
                     assert_eq!(s.invalid, u64::from(touches), "{ctx}: rev {}", rev.index);

@@ -24,17 +24,17 @@ fn revolutions_tile_the_window_starts() {
         let fs = 100.0;
         let len = 2345;
         let p = Plan::new(&gyro(f, phase0), fs, len, Quantity::Angle).unwrap();
-        let n = p.samples_per_revolution;
-        let last = p.last_window_start.unwrap();
-        assert_eq!(last, len - 1 - p.full.reach());
+        let n = p.samples_per_revolution();
+        let last = p.last_window_start().unwrap();
+        assert_eq!(last, len - 1 - p.full().reach());
         // Contiguous, ordered, starting at 0; every complete one holds n or n+1 starts.
-        let revs: Vec<Revolution> = p.revolutions.iter().collect();
+        let revs: Vec<Revolution> = p.revolutions().iter().collect();
         assert_eq!(revs[0].start, 0);
         for w in revs.windows(2) {
             assert_eq!(w[0].end, w[1].start);
             assert_eq!(w[0].index + 1, w[1].index);
         }
-        for r in &p.revolutions {
+        for r in p.revolutions() {
             assert!(r.end <= last + 1);
             if r.complete {
                 let k = (r.end - r.start) as f64;
@@ -50,9 +50,9 @@ fn revolutions_tile_the_window_starts() {
             }
         }
         // Leading partial exactly when the first phase-0 instant is after sample 0.
-        assert_eq!(revs[0].index == -1, p.first_phase_zero > 0.0);
+        assert_eq!(revs[0].index == -1, p.first_phase_zero() > 0.0);
         // Phase zero: φ0 + ωr·p0/fs ≡ 0 (mod 2π).
-        let phase = phase0.to_radians() + p.omega_r() * p.first_phase_zero / fs;
+        let phase = phase0.to_radians() + p.omega_r() * p.first_phase_zero() / fs;
         let r = phase.rem_euclid(std::f64::consts::TAU);
         assert!(
             r < 1e-9 || std::f64::consts::TAU - r < 1e-9,
@@ -60,7 +60,7 @@ fn revolutions_tile_the_window_starts() {
         );
         // Every revolution before the last is complete, the last may be a partial one.
         let complete: Vec<bool> = p
-            .revolutions
+            .revolutions()
             .iter()
             .filter(|r| r.index >= 0)
             .map(|r| r.complete)
@@ -74,7 +74,7 @@ fn picks_fall_at_quarter_phases_for_both_directions() {
     let fs = 100.0;
     for &f in &[1.0, -1.0, 4.0, -4.0] {
         let p = Plan::new(&gyro(f, 0.0), fs, 2000, Quantity::Angle).unwrap();
-        let rev = p.revolutions.iter().find(|r| r.index == 1).unwrap();
+        let rev = p.revolutions().iter().find(|r| r.index == 1).unwrap();
         for (q, pick) in rev.picks.iter().enumerate() {
             let pick = pick.expect("interior revolution has all picks");
             let x = pick.sample as f64 + pick.frac;
@@ -92,15 +92,10 @@ fn picks_fall_at_quarter_phases_for_both_directions() {
 
 #[test]
 fn lags_and_refusals() {
-    assert_eq!(
-        Lag::new(100.0 / 0.1),
-        Lag {
-            whole: 1000,
-            frac: 0.0
-        }
-    );
+    let l = Lag::new(100.0 / 0.1);
+    assert_eq!((l.whole(), l.frac()), (1000, 0.0));
     let l = Lag::new(12.5);
-    assert_eq!((l.whole, l.frac), (12, 0.5));
+    assert_eq!((l.whole(), l.frac()), (12, 0.5));
     assert_eq!(l.reach(), 14);
     let w = l.cubic_weights();
     assert!((w.iter().sum::<f64>() - 1.0).abs() < 1e-15);
@@ -114,7 +109,7 @@ fn lags_and_refusals() {
     );
     // Shorter than one stencil: no revolutions at all.
     let p = Plan::new(&gyro(1.0, 0.0), 100.0, 50, Quantity::Angle).unwrap();
-    assert!(p.revolutions.is_empty());
+    assert!(p.revolutions().is_empty());
     assert_eq!(p.complete_revolutions(), 0);
 }
 
@@ -123,16 +118,20 @@ fn lags_and_refusals() {
 /// window start leaves the data or a revolution is incomplete. `Plan` computes
 /// them on demand instead; this is the oracle it is checked against.
 fn walk(p: &Plan) -> Vec<Revolution> {
-    let Some(last) = p.last_window_start else {
+    let Some(last) = p.last_window_start() else {
         return Vec::new();
     };
-    let n = p.samples_per_revolution;
-    let reach = p.full.reach();
+    let n = p.samples_per_revolution();
+    let reach = p.full().reach();
     let ceil = |x: f64| x.ceil().max(0.0) as usize;
     let make = |index: i64, start: usize, end: usize, complete: bool, pz: f64| {
         let mut picks = [None; 4];
         for (q, pick) in picks.iter_mut().enumerate() {
-            let quarters = if p.rotation_hz > 0.0 { q } else { (4 - q) % 4 };
+            let quarters = if p.rotation_hz() > 0.0 {
+                q
+            } else {
+                (4 - q) % 4
+            };
             let x = pz + quarters as f64 * n / 4.0;
             if x < 0.0 {
                 continue;
@@ -158,7 +157,7 @@ fn walk(p: &Plan) -> Vec<Revolution> {
             footprint: (lo, hi),
         }
     };
-    let p0 = p.first_phase_zero;
+    let p0 = p.first_phase_zero();
     let mut out = Vec::new();
     let first = ceil(p0);
     if first > 0 {
@@ -198,23 +197,26 @@ fn on_demand_revolutions_equal_the_sequential_walk() {
             for len in lens {
                 let p = Plan::new(&gyro(f, phase0), 100.0, len, Quantity::Angle).unwrap();
                 let want = walk(&p);
-                let got: Vec<Revolution> = p.revolutions.iter().collect();
+                let got: Vec<Revolution> = p.revolutions().iter().collect();
                 assert_eq!(got, want, "rate {f}, phase {phase0}, {len} samples");
-                assert_eq!(p.revolutions.len(), want.len());
+                assert_eq!(p.revolutions().len(), want.len());
                 assert_eq!(
                     p.complete_revolutions(),
                     want.iter().filter(|r| r.complete).count()
                 );
                 let longest = want.iter().map(|r| r.end - r.start).max().unwrap_or(0);
-                assert!(longest <= p.revolutions.max_window_starts());
+                assert!(longest <= p.revolutions().max_window_starts());
                 // Reverse iteration and positions agree too.
-                let back: Vec<Revolution> = p.revolutions.iter().rev().collect();
+                let back: Vec<Revolution> = p.revolutions().iter().rev().collect();
                 assert!(back.iter().rev().eq(want.iter()));
                 for (i, r) in want.iter().enumerate() {
-                    assert_eq!(p.revolutions.label(i), (r.index, r.phase_zero, r.complete));
-                    assert_eq!(p.revolutions.end_of(i), r.end);
+                    assert_eq!(
+                        p.revolutions().label(i),
+                        (r.index, r.phase_zero, r.complete)
+                    );
+                    assert_eq!(p.revolutions().end_of(i), r.end);
                     if i % 7 == 0 {
-                        assert_eq!(&p.revolutions.get(i), r);
+                        assert_eq!(&p.revolutions().get(i), r);
                     }
                 }
                 cases += 1;

@@ -57,14 +57,14 @@ pub(crate) fn plan_chunks(
     max_items: usize,
     tile: usize,
 ) -> Result<Vec<Chunk>, String> {
-    let Some(last) = plan.last_window_start else {
+    let Some(last) = plan.last_window_start() else {
         return Ok(Vec::new());
     };
-    let revs = &plan.revolutions;
+    let revs = plan.revolutions();
     if revs.is_empty() {
         return Ok(Vec::new());
     }
-    let reach = plan.full.reach();
+    let reach = plan.full().reach();
     let windows_end = last + 1;
     debug_assert_eq!(revs.get(0).start, 0);
     debug_assert_eq!(revs.get(revs.len() - 1).end, windows_end);
@@ -120,8 +120,8 @@ pub(crate) fn plan_chunks(
         })
         .collect();
     if let Some(c) = chunks.last_mut() {
-        c.owned = plan.len - c.lo;
-        debug_assert_eq!(c.lo + c.len, plan.len);
+        c.owned = plan.channel_len() - c.lo;
+        debug_assert_eq!(c.lo + c.len, plan.channel_len());
     }
 
     // Work items: each revolution's windows intersected with each chunk, in tiles.
@@ -188,15 +188,15 @@ mod tests {
     /// Every window start is in exactly one item, every item in its chunk's
     /// window range, every stencil inside the chunk, owned ranges partition.
     fn check(p: &Plan, chunks: &[Chunk], max_samples: usize) {
-        let reach = p.full.reach();
-        let mut covered = vec![0u32; p.len];
+        let reach = p.full().reach();
+        let mut covered = vec![0u32; p.channel_len()];
         let mut owned_end = 0;
         for c in chunks {
             assert!(c.len <= max_samples, "chunk of {} > {max_samples}", c.len);
             assert_eq!(c.lo, owned_end, "owned ranges partition the channel");
             owned_end = c.lo + c.owned;
             for (it, &r) in c.items.iter().zip(&c.item_rev) {
-                let rev = p.revolutions.get(r as usize);
+                let rev = p.revolutions().get(r as usize);
                 let first = c.lo + it.start as usize;
                 assert_eq!(first - rev.start, it.table_offset as usize);
                 let last = first + it.count as usize - 1;
@@ -208,11 +208,11 @@ mod tests {
                 assert!(pos as usize + reach < c.len);
             }
         }
-        assert_eq!(owned_end, p.len);
-        let last = p.last_window_start.unwrap();
+        assert_eq!(owned_end, p.channel_len());
+        let last = p.last_window_start().unwrap();
         assert!(covered[..=last].iter().all(|&n| n == 1));
         let picks: usize = p
-            .revolutions
+            .revolutions()
             .iter()
             .flat_map(|r| r.picks.into_iter().flatten())
             .map(|pk| if pk.frac == 0.0 { 1 } else { 2 })
@@ -229,7 +229,7 @@ mod tests {
             (200, 2.0, 10.0),
         ] {
             let p = plan(len, hz, phase);
-            let reach = p.full.reach();
+            let reach = p.full().reach();
             for max in [reach + 1, reach + 7, 2 * reach + 3, 3 * reach, 10_000] {
                 for items in [1, 2, 1000] {
                     for tile in [SERIAL_TILE, TILE] {
@@ -244,6 +244,6 @@ mod tests {
     #[test]
     fn too_small_a_chunk_is_an_error() {
         let p = plan(1000, 2.0, 0.0);
-        assert!(plan_chunks(&p, p.full.reach(), 10, TILE).is_err());
+        assert!(plan_chunks(&p, p.full().reach(), 10, TILE).is_err());
     }
 }

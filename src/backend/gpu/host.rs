@@ -1,10 +1,8 @@
 //! Host-side data preparation: what goes into a chunk's staging buffer, the
-//! θ rebuilt in f64 for input the shaders cannot difference exactly, and the
-//! f64 phase tables.
+//! θ rebuilt in f64 for input the shaders cannot difference exactly.
 
 use crate::manifest::Quantity;
 use crate::npy::Samples;
-use crate::plan::Plan;
 use crate::recording::Channel;
 
 /// How a channel's samples sit on the device (the shaders' `FMT_*`).
@@ -201,40 +199,5 @@ fn theta_typed(
                 out.push(split(theta));
             }
         }
-    }
-}
-
-/// The phase table of one gyro: `cos βk`, `sin βk` (f32, for the GPU) and the
-/// f64 prefix sums of their products (for `Σcos²φ`, `Σsin²φ`, `Σcos φ sin φ`).
-pub(crate) struct PhaseTable {
-    /// (cos βk, sin βk), k = 0 … len − 1.
-    pub trig: Vec<[f32; 2]>,
-    /// Σ_{k<m} cos²βk, for m = 0 … len.
-    pub cc: Vec<f64>,
-    /// Σ_{k<m} cos βk·sin βk.
-    pub cs: Vec<f64>,
-    /// Σ_{k<m} sin²βk.
-    pub ss: Vec<f64>,
-}
-
-impl PhaseTable {
-    /// The table for the longest revolution of `plan`.
-    pub fn new(plan: &Plan) -> PhaseTable {
-        let len = plan.revolutions.max_window_starts().max(1);
-        let beta = plan.omega_r() / plan.sample_rate_hz;
-        let mut t = PhaseTable {
-            trig: Vec::with_capacity(len),
-            cc: vec![0.0],
-            cs: vec![0.0],
-            ss: vec![0.0],
-        };
-        for k in 0..len {
-            let (s, c) = (beta * k as f64).sin_cos();
-            t.trig.push([c as f32, s as f32]);
-            t.cc.push(t.cc[k] + c * c);
-            t.cs.push(t.cs[k] + c * s);
-            t.ss.push(t.ss[k] + s * s);
-        }
-        t
     }
 }

@@ -15,7 +15,7 @@
 //! The presets' fast sinusoidal rate fluctuation is deterministic, not part of
 //! the noise model, and is switched off here (its leakage is a bias, not scatter).
 
-mod common;
+use crate::common;
 
 use common::{pair_config, run};
 use spinoff::plan::{Plan, Revolution};
@@ -29,8 +29,8 @@ struct Noise {
 
 /// Predicted standard deviation (rad) of C and S for one revolution.
 fn predicted_std(plan: &Plan, rev: &Revolution, noise: &Noise) -> (f64, f64) {
-    assert!(!plan.half.is_fractional() && !plan.full.is_fractional());
-    let (h, n2) = (plan.half.whole, plan.full.whole);
+    assert!(!plan.half().is_fractional() && !plan.full().is_fractional());
+    let (h, n2) = (plan.half().whole(), plan.full().whole());
     let phases: Vec<(f64, f64)> = (rev.start..rev.end)
         .map(|i| plan.phase_rad(rev, i).sin_cos())
         .collect();
@@ -41,7 +41,7 @@ fn predicted_std(plan: &Plan, rev: &Revolution, noise: &Noise) -> (f64, f64) {
         scs += c * s;
     }
     let det = scc * sss - scs * scs;
-    let dt = 1.0 / plan.sample_rate_hz;
+    let dt = 1.0 / plan.sample_rate_hz();
     let std_of = |weight: &dyn Fn(f64, f64) -> f64| {
         let m = phases.len() + n2 + 1;
         let mut g = vec![0.0; m];
@@ -101,7 +101,7 @@ fn scatter_matches_the_noise_model_for_every_preset() {
                     drift_tau_s: truth.drift_tau_s,
                 };
                 let plan = &res.plans[g];
-                let rev = plan.revolutions.iter().find(|r| r.index == 1).unwrap();
+                let rev = plan.revolutions().iter().find(|r| r.index == 1).unwrap();
                 let (pz, px) = predicted_std(plan, &rev, &noise);
                 let s = &res.summary.gyros[g];
                 let (mz, mx) = (s.tilt_z_urad.std * 1e-6, s.tilt_x_urad.std * 1e-6);

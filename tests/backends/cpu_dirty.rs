@@ -5,9 +5,7 @@
 //! non-finite samples in the input, counted like the reference does and
 //! leaving every other revolution untouched.
 
-mod cpu_support;
-
-use cpu_support::{Buffer, Case, backends, channels, check, compare};
+use crate::harness::{Buffer, Case, backends, channels, check, compare};
 use spinoff::backend::cpu::Scratch;
 use spinoff::backend::{Backend, ReferenceBackend};
 use spinoff::manifest::{Layout, Quantity};

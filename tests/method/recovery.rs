@@ -2,7 +2,7 @@
 //! Earth rate through rotation matrices, so these tests check the signs of
 //! METHOD §4 independently of the closed form used by the solve).
 
-mod common;
+use crate::common;
 
 use common::{pair_config, run};
 use spinoff::earth::{OMEGA_EARTH_RAD_S, RAD_S_TO_DEG_H};

@@ -5,9 +5,7 @@
 //! Condition of both (METHOD §7): |θ(t+h) − θ(t)| < π, so the drift per half
 //! period is kept at 0.7π.
 
-mod cpu_support;
-
-use cpu_support::{Buffer, Case, LAYOUTS, channels, check};
+use crate::harness::{Buffer, Case, LAYOUTS, channels, check};
 use spinoff::npy::Dtype;
 
 /// A case whose angle drifts by 0.7π per half period.
@@ -25,14 +23,14 @@ fn wrapped_fraction(case: &Case) -> f64 {
     let (channels, plans) = channels(case, &buffer);
     let (c, p) = (&channels[0], &plans[0]);
     let wraps = p
-        .revolutions
+        .revolutions()
         .iter()
         .filter(|r| {
             (r.footprint.0..r.footprint.1)
                 .any(|i| (c.raw(i + 1) - c.raw(i)).abs() * c.scale_to_rad > 3.0)
         })
         .count();
-    wraps as f64 / p.revolutions.len() as f64
+    wraps as f64 / p.revolutions().len() as f64
 }
 
 #[test]
@@ -76,7 +74,7 @@ fn wrap_heavy_in_every_dtype() {
 /// `tests/cpu_edges.rs`.)
 #[test]
 fn every_compact_form_and_the_exact_fallback_agree() {
-    use spinoff::backend::cpu::angle32::COMPACT_LIMIT_RAD as L;
+    use spinoff::backend::cpu::COMPACT_LIMIT_RAD as L;
     // Whole even n (one difference array, the compact forms), odd n (h
     // fractional) and fractional n (both lags fractional).
     for n in [50.0, 2000.0, 51.0, 50.6, 2000.4] {

@@ -1,17 +1,15 @@
-//! The cpu backend's fused solve: `all_revolution_rows` solves each
-//! revolution as its statistics are made. It must give the very rows the
-//! shared solve gives from the same backend's statistics (same `RowMaker`,
-//! same statistics: bit for bit), with and without the Earth correction,
-//! for every layout, dtype and lag kind, and with invalid samples.
+//! The solve in the caller's sink: `solve::solve_all` solves each revolution
+//! as the backend streams its statistics. It must give the very rows the
+//! shared solve gives from the same backend's kept statistics (same
+//! `RowMaker`, same statistics: bit for bit), with and without the Earth
+//! correction, for every layout, dtype and lag kind, and with invalid samples.
 
-mod cpu_support;
-
-use cpu_support::{Buffer, Case, LAYOUTS, backends, channels};
+use crate::harness::{Buffer, Case, LAYOUTS, backends, channels};
 use spinoff::backend::Backend;
 use spinoff::manifest::Site;
 use spinoff::npy::Dtype;
 use spinoff::progress::Progress;
-use spinoff::solve::{RevolutionRow, solve_rows};
+use spinoff::solve::{RevolutionRow, solve_all, solve_rows};
 
 /// Every field's bits (NaN compares equal to the same NaN).
 fn bits(rows: &[RevolutionRow]) -> Vec<String> {
@@ -45,10 +43,9 @@ fn fused_rows_equal_statistics_then_solve() {
                 let stats = cpu
                     .all_revolution_stats(&channels, &plans, &Progress::hidden())
                     .unwrap();
-                let (want, want_ranges) = solve_rows(&plans, &stats, site);
-                let (got, got_ranges) = cpu
-                    .all_revolution_rows(&channels, &plans, site, &Progress::hidden())
-                    .unwrap();
+                let (want, want_ranges) = solve_rows(&plans, &stats, site).unwrap();
+                let (got, got_ranges) =
+                    solve_all(&cpu, &channels, &plans, site, &Progress::hidden()).unwrap();
                 assert_eq!(got_ranges, want_ranges, "{case:?}");
                 // Integer counts cannot hold the NaN sample.
                 let float = matches!(case.dtype, Dtype::F32 | Dtype::F64);
@@ -60,4 +57,24 @@ fn fused_rows_equal_statistics_then_solve() {
             }
         }
     }
+}
+
+#[test]
+fn statistics_of_other_lengths_are_an_error_not_uninitialised_rows() {
+    // The former hole: `solve_rows` zipped plans with statistics, stopping
+    // at the shorter, and then assumed every row written.
+    let case = Case::new(2.0, 600);
+    let buffer = Buffer::build(&case);
+    let (channels, plans) = channels(&case, &buffer);
+    let cpu = &backends()[0];
+    let stats = cpu
+        .all_revolution_stats(&channels, &plans, &Progress::hidden())
+        .unwrap();
+    let two_plans = [plans[0].clone(), plans[0].clone()];
+    let err = solve_rows(&two_plans, &stats, None).unwrap_err();
+    assert!(err.to_string().contains("statistics for"), "{err}");
+    let mut short = stats.clone();
+    short[0].pop();
+    assert!(solve_rows(&plans, &short, None).is_err());
+    assert!(solve_rows(&plans, &stats, None).is_ok());
 }

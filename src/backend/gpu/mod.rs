@@ -85,26 +85,36 @@
 
 use serde::Serialize;
 
-use crate::backend::Backend;
-use crate::error::{Error, Result};
-use crate::plan::Plan;
-use crate::progress::Progress;
 use crate::recording::Channel;
-use crate::stats::RevStats;
 
 #[cfg(feature = "gpu")]
 mod chunks;
 #[cfg(feature = "gpu")]
 mod context;
 #[cfg(feature = "gpu")]
+mod device;
+#[cfg(not(feature = "gpu"))]
+mod disabled;
+#[cfg(feature = "gpu")]
 mod host;
 #[cfg(feature = "gpu")]
 mod run;
 
-/// Size in bytes of the `Params` uniform the shaders declare (tests check the
-/// WGSL struct against it).
 #[cfg(feature = "gpu")]
-pub const PARAMS_SIZE: usize = std::mem::size_of::<context::Params>();
+pub use device::{GpuBackend, PARAMS_SIZE, PARTIAL_SIZE, adapters, bench_gpu, probe};
+#[cfg(not(feature = "gpu"))]
+pub use disabled::{GpuBackend, adapters, bench_gpu, probe};
+
+/// The WGSL of the `prep` passes: the shared declarations, then the passes.
+pub const PREP_WGSL: &str = concat!(
+    include_str!("../../../shaders/common.wgsl"),
+    include_str!("../../../shaders/prep.wgsl")
+);
+/// The WGSL of the `reduce` and `picks` passes: the shared declarations, then the passes.
+pub const STENCIL_WGSL: &str = concat!(
+    include_str!("../../../shaders/common.wgsl"),
+    include_str!("../../../shaders/stencil.wgsl")
+);
 
 /// How `reduce` sums a revolution's window starts.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -188,191 +198,4 @@ pub fn supports(channel: &Channel<'_>) -> std::result::Result<(), String> {
         ));
     }
     Ok(())
-}
-
-/// Every adapter that can run the shaders, best first (for `spinoff adapters`
-/// and CI logs); empty when there is none.
-pub fn adapters() -> Result<Vec<AdapterSummary>> {
-    #[cfg(feature = "gpu")]
-    {
-        Ok(context::adapters())
-    }
-    #[cfg(not(feature = "gpu"))]
-    {
-        Err(Error::GpuDisabled)
-    }
-}
-
-/// The adapter `GpuBackend::new` would use, without creating a device.
-pub fn probe() -> Result<AdapterSummary> {
-    #[cfg(feature = "gpu")]
-    {
-        context::probe()
-    }
-    #[cfg(not(feature = "gpu"))]
-    {
-        Err(Error::GpuDisabled)
-    }
-}
-
-/// The GPU backend: one wgpu context (device, queue, pipelines, buffers),
-/// made once and reused for every channel and call.
-pub struct GpuBackend {
-    #[cfg(feature = "gpu")]
-    ctx: Box<context::Context>,
-    #[cfg(feature = "gpu")]
-    options: GpuOptions,
-    #[cfg(not(feature = "gpu"))]
-    never: std::convert::Infallible,
-}
-
-impl std::fmt::Debug for GpuBackend {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("GpuBackend")
-            .field("describe", &self.describe())
-            .finish()
-    }
-}
-
-impl GpuBackend {
-    /// The backend on the first suitable adapter (see the module docs), or
-    /// [`Error::NoAdapter`] / [`Error::Gpu`] saying why not.
-    pub fn new() -> Result<GpuBackend> {
-        GpuBackend::with_options(GpuOptions::default())
-    }
-
-    /// [`GpuBackend::new`] with explicit options.
-    pub fn with_options(options: GpuOptions) -> Result<GpuBackend> {
-        #[cfg(feature = "gpu")]
-        {
-            let ctx = Box::new(context::Context::new(&options)?);
-            Ok(GpuBackend { ctx, options })
-        }
-        #[cfg(not(feature = "gpu"))]
-        {
-            let _ = options;
-            Err(Error::GpuDisabled)
-        }
-    }
-
-    /// Replaces the options of later runs (the context and adapter stay).
-    pub fn set_options(&mut self, options: GpuOptions) {
-        #[cfg(feature = "gpu")]
-        {
-            self.options = options;
-        }
-        #[cfg(not(feature = "gpu"))]
-        {
-            let _ = options;
-            match self.never {}
-        }
-    }
-
-    /// The adapter in use.
-    pub fn adapter(&self) -> &AdapterSummary {
-        #[cfg(feature = "gpu")]
-        {
-            &self.ctx.adapter
-        }
-        #[cfg(not(feature = "gpu"))]
-        {
-            match self.never {}
-        }
-    }
-
-    /// Samples per chunk the backend would use for `channel` (after limits and options).
-    pub fn chunk_samples(&self, channel: &Channel<'_>) -> usize {
-        #[cfg(feature = "gpu")]
-        {
-            run::Caps::new(&self.ctx, &self.options).samples(host::Format::of(channel))
-        }
-        #[cfg(not(feature = "gpu"))]
-        {
-            let _ = channel;
-            match self.never {}
-        }
-    }
-}
-
-impl Backend for GpuBackend {
-    fn name(&self) -> &'static str {
-        "gpu"
-    }
-
-    fn adapter(&self) -> Option<AdapterSummary> {
-        Some(GpuBackend::adapter(self).clone())
-    }
-
-    fn describe(&self) -> String {
-        format!("wgpu compute on {}", self.adapter())
-    }
-
-    fn revolution_stats(&self, channel: &Channel<'_>, plan: &Plan) -> Result<Vec<RevStats>> {
-        crate::backend::one_channel_via_all(self, channel, plan)
-    }
-
-    fn all_revolution_stats(
-        &self,
-        channels: &[Channel<'_>],
-        plans: &[Plan],
-        progress: &Progress,
-    ) -> Result<Vec<Vec<RevStats>>> {
-        #[cfg(feature = "gpu")]
-        {
-            for c in channels {
-                supports(c).map_err(|reason| Error::BackendUnavailable {
-                    backend: "gpu".into(),
-                    reason,
-                })?;
-            }
-            run::run(
-                &self.ctx,
-                &self.options,
-                channels,
-                plans,
-                run::Mode::Full,
-                progress,
-            )
-            .map(|r| r.stats)
-        }
-        #[cfg(not(feature = "gpu"))]
-        {
-            let _ = (channels, plans, progress);
-            match self.never {}
-        }
-    }
-}
-
-/// Benchmarks the GPU backend on `channels`: kernel-only (data resident),
-/// end-to-end from the mmap, and upload alone, in one run on one context.
-pub fn bench_gpu(channels: &[Channel<'_>], plans: &[Plan]) -> Result<GpuBenchTimes> {
-    #[cfg(feature = "gpu")]
-    {
-        let gpu = GpuBackend::new()?;
-        let input_bytes = channels.iter().map(|c| c.bytes()).sum();
-        let hidden = Progress::hidden();
-        let time = |mode| -> Result<(f64, u64)> {
-            let t = std::time::Instant::now();
-            let r = run::run(&gpu.ctx, &gpu.options, channels, plans, mode, &hidden)?;
-            Ok((t.elapsed().as_secs_f64(), r.uploaded_bytes))
-        };
-        // End-to-end first (it also leaves data resident for the kernel-only run).
-        let (end_to_end_s, _) = time(run::Mode::Full)?;
-        let (kernel_s, _) = time(run::Mode::KernelOnly)?;
-        let (upload_s, uploaded_bytes) = time(run::Mode::UploadOnly)?;
-        Ok(GpuBenchTimes {
-            kernel_s,
-            end_to_end_s,
-            upload_s,
-            uploaded_bytes,
-            upload_gb_per_s: uploaded_bytes as f64 / upload_s.max(1e-12) / 1e9,
-            input_bytes,
-            adapter: gpu.adapter().clone(),
-        })
-    }
-    #[cfg(not(feature = "gpu"))]
-    {
-        let _ = (channels, plans);
-        Err(Error::GpuDisabled)
-    }
 }

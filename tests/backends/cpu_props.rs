@@ -4,12 +4,10 @@
 //! Cases: `PROPTEST_CASES` (default 48); the seed is proptest's, fixed here
 //! for reproducibility (RustFFT's `RNG_SEED`).
 
-mod cpu_support;
-
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
 
-use cpu_support::{Case, DTYPES, LAYOUTS, QUANTITIES, check};
+use crate::harness::{Case, DTYPES, LAYOUTS, QUANTITIES, check};
 
 fn cases() -> u32 {
     std::env::var("PROPTEST_CASES")
@@ -27,7 +25,7 @@ fn random_recordings_agree_with_the_reference() {
     };
     let rng = TestRng::from_seed(
         RngAlgorithm::ChaCha,
-        &cpu_support::SEED.to_le_bytes().repeat(4),
+        &crate::harness::SEED.to_le_bytes().repeat(4),
     );
     let mut runner = TestRunner::new_with_rng(config, rng);
     let strategy = (

@@ -11,7 +11,7 @@
 //! Σ|cos φ|/Σcos²φ ≈ 4/π) amplify that by less than 2, so tilt moves by at
 //! most 2·max|θ|·2⁻²⁴ rad.
 
-mod common;
+use crate::common;
 
 use std::fmt::Write as _;
 use std::path::Path;

@@ -1,5 +1,8 @@
-//! Shared helpers of the `cpu_*` tests: generated recordings in every layout,
-//! dtype and quantity, and the comparison with the f64 reference.
+//! The one harness for "fast path against the reference", used by the cpu
+//! and gpu tests alike: one generator of cases (layouts, dtypes, quantities,
+//! lags, wraps, misaligned starts, non-finite samples; chunk edges are the
+//! GPU tests' option), and one comparison that counts the revolutions it
+//! compared, so that a case in which nothing was compared fails.
 //!
 //! # Tolerances (derivations in `src/backend/cpu/angle32.rs` and `wide.rs`)
 //! - Per-revolution tilt (least squares C, S and the four picks): 0.01 µrad
@@ -10,11 +13,8 @@
 //!   of 10⁻⁶·(4·A + |D|)/T, A the tilt amplitude and |D| = |ω0|·T the drift
 //!   per period: the f32 block sums err by ≲ 7·10⁻⁷ of Σ|θ(t+2h) − θ(t)|,
 //!   and those terms are at most 4A + |D|.
-//! - Fit residual: the larger of 0.05 µrad, 10⁻⁴ relative, and
-//!   2·√(10⁻⁶·Σy²/count): the residual is √((Σy² − fit)/count), a difference
-//!   that cancels to ~0 for clean data, so an error of ε relative in the
-//!   f32-accumulated Σy² (≲ 10⁻⁶) becomes √(ε·Σy²/count) in the residual —
-//!   ~10⁻³ of the signal's rms for data that fits perfectly.
+//! - Fit residual: 0.01 µrad, like every µrad column (see the backends'
+//!   docs for how they keep Σ(y − ŷ)² from cancelling).
 //! - Invalid counts: equal; the other statistics only where both are valid.
 #![allow(dead_code)]
 
@@ -51,13 +51,17 @@ pub struct Case {
     pub amplitude: f64,
     /// Rate offset ω0, rad/s.
     pub drift: f64,
-    /// Indices (sample, gyro) set to NaN.
+    /// Peak angle noise, rad (uniform in ±noise, a seeded hash of gyro and sample).
+    pub noise: f64,
+    /// Radians per stored unit; `None`: [`Case::default_scale`].
+    pub scale: Option<f64>,
+    /// Indices (sample, gyro) set to NaN (float dtypes only).
     pub nans: Vec<(usize, usize)>,
     pub seed: u64,
 }
 
 impl Case {
-    /// A one-gyro f32 wrapped angle case.
+    /// A one-gyro f32 wrapped angle case at 100 Hz.
     pub fn new(rotation_hz: f64, len: usize) -> Case {
         Case {
             layout: Layout::GyroMajor,
@@ -70,13 +74,32 @@ impl Case {
             start_offset: 0,
             amplitude: 120e-6,
             drift: 0.02,
+            noise: 2e-6,
+            scale: None,
             nans: Vec::new(),
             seed: SEED,
         }
     }
 
+    /// A one-gyro f32 wrapped angle case at `fs` with phase0 (deg).
+    pub fn angle(fs: f64, rotation_hz: f64, phase0_deg: f64, len: usize) -> Case {
+        Case {
+            sample_rate_hz: fs,
+            gyros: vec![(rotation_hz, phase0_deg)],
+            amplitude: 1e-4,
+            drift: 0.05,
+            noise: 1e-6,
+            ..Case::new(rotation_hz, len)
+        }
+    }
+
     /// Radians per stored unit.
     pub fn scale(&self) -> f64 {
+        self.scale.unwrap_or_else(|| self.default_scale())
+    }
+
+    /// A unit in which the case's angles fit the dtype.
+    pub fn default_scale(&self) -> f64 {
         // An unwrapped angle stored as counts must fit its integer type.
         let excursion = 0.4
             + 0.37 * self.gyros.len() as f64
@@ -102,60 +125,66 @@ impl Case {
         }
     }
 
-    fn true_angle(&self, gyro: usize, t: f64, rng_noise: f64) -> f64 {
-        let (f, phase0) = self.gyros[gyro];
-        let phi = std::f64::consts::TAU * f * t + phase0.to_radians();
-        let (z, x) = (self.amplitude, -0.6 * self.amplitude);
-        let tilt = z * phi.cos() + x * phi.sin() + 0.3 * self.amplitude * (2.0 * phi).cos();
-        0.4 + gyro as f64 * 0.37 + tilt + self.drift * t + rng_noise
+    /// Uniform noise in [−1, 1) for gyro g at sample i: a seeded hash, so
+    /// that θ is a pure function and a large case needs no noise array.
+    fn unit_noise(&self, g: usize, i: usize) -> f64 {
+        let mut z = self.seed ^ ((g as u64) << 48) ^ (i as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15);
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^= z >> 31;
+        2.0 * ((z >> 11) as f64 / (1u64 << 53) as f64) - 1.0
     }
 
-    /// The stored values (f64, before casting to the dtype), gyro-major.
-    fn values(&self) -> Vec<Vec<f64>> {
-        let mut rng = ChaCha8Rng::seed_from_u64(self.seed);
+    /// θ (rad) of gyro g at sample i: an offset, the tilt through the
+    /// rotation, an even harmonic D cancels, the drift and noise.
+    fn theta(&self, g: usize, i: usize) -> f64 {
+        let (f, phase0) = self.gyros[g];
+        let t = i as f64 / self.sample_rate_hz;
+        let phi = std::f64::consts::TAU * f * t + phase0.to_radians();
+        let (z, x) = (
+            self.amplitude * (1.0 + 0.1 * g as f64),
+            -0.6 * self.amplitude,
+        );
+        let tilt = z * phi.cos() + x * phi.sin() + 0.3 * self.amplitude * (2.0 * phi).cos();
+        0.4 + g as f64 * 0.37 + tilt + self.drift * t + self.noise * self.unit_noise(g, i)
+    }
+
+    /// The stored value of gyro g at sample i (f64, before the dtype's cast).
+    fn stored(&self, g: usize, i: usize) -> f64 {
         let fs = self.sample_rate_hz;
-        let scale = self.scale();
-        (0..self.gyros.len())
-            .map(|g| {
-                let noise: Vec<f64> = (0..self.len)
-                    .map(|_| rng.gen_range(-1.0..1.0) * 2e-6)
-                    .collect();
-                let theta = |i: usize| self.true_angle(g, i as f64 / fs, noise[i]);
-                (0..self.len)
-                    .map(|i| {
-                        let v = match self.quantity {
-                            Quantity::Angle => {
-                                let a = theta(i);
-                                if self.wrap {
-                                    (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
-                                        - std::f64::consts::PI
-                                } else {
-                                    a
-                                }
-                            }
-                            Quantity::Rate => {
-                                // A finite-difference rate: the signal's shape does not matter
-                                // for the comparison, only that both backends see the same numbers.
-                                let a = if i + 1 < self.len {
-                                    theta(i + 1)
-                                } else {
-                                    theta(i) + self.drift / fs
-                                };
-                                (a - theta(i)) * fs
-                            }
-                            Quantity::DeltaAngle => {
-                                if i == 0 {
-                                    0.0
-                                } else {
-                                    theta(i) - theta(i - 1)
-                                }
-                            }
-                        };
-                        v / scale
-                    })
-                    .collect()
-            })
-            .collect()
+        let v = match self.quantity {
+            Quantity::Angle => {
+                let a = self.theta(g, i);
+                if self.wrap {
+                    (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+                        - std::f64::consts::PI
+                } else {
+                    a
+                }
+            }
+            // A finite-difference rate: the signal's shape does not matter
+            // for the comparison, only that both backends see the same numbers.
+            Quantity::Rate => {
+                let next = if i + 1 < self.len {
+                    self.theta(g, i + 1)
+                } else {
+                    self.theta(g, i) + self.drift / fs
+                };
+                (next - self.theta(g, i)) * fs
+            }
+            Quantity::DeltaAngle if i == 0 => 0.0,
+            Quantity::DeltaAngle => self.theta(g, i) - self.theta(g, i - 1),
+        };
+        v / self.scale()
+    }
+
+    /// Where sample i of gyro g sits in the buffer.
+    fn index(&self, i: usize, g: usize) -> usize {
+        self.start_offset
+            + match self.layout {
+                Layout::GyroMajor => g * self.len + i,
+                Layout::SampleMajor => i * self.gyros.len() + g,
+            }
     }
 }
 
@@ -169,49 +198,32 @@ pub enum Buffer {
 
 impl Buffer {
     pub fn build(case: &Case) -> Buffer {
-        let values = case.values();
-        let g = case.gyros.len();
-        let mut flat = vec![0.0f64; case.start_offset + g * case.len];
-        for (k, v) in values.iter().enumerate() {
-            for (i, &x) in v.iter().enumerate() {
-                let idx = match case.layout {
-                    Layout::GyroMajor => k * case.len + i,
-                    Layout::SampleMajor => i * g + k,
-                };
-                flat[case.start_offset + idx] = x;
+        fn fill<T: Copy + Default>(case: &Case, cast: impl Fn(f64) -> T, nan: Option<T>) -> Vec<T> {
+            let mut v = vec![T::default(); case.start_offset + case.gyros.len() * case.len];
+            for g in 0..case.gyros.len() {
+                for i in 0..case.len {
+                    v[case.index(i, g)] = cast(case.stored(g, i));
+                }
             }
+            if let Some(nan) = nan {
+                for &(i, g) in &case.nans {
+                    v[case.index(i, g)] = nan;
+                }
+            }
+            v
         }
-        let nan_at = |i: usize, k: usize| {
-            case.start_offset
-                + match case.layout {
-                    Layout::GyroMajor => k * case.len + i,
-                    Layout::SampleMajor => i * g + k,
-                }
-        };
         match case.dtype {
-            Dtype::F32 => {
-                let mut b: Vec<f32> = flat.iter().map(|&x| x as f32).collect();
-                for &(i, k) in &case.nans {
-                    b[nan_at(i, k)] = f32::NAN;
-                }
-                Buffer::F32(b)
-            }
-            Dtype::F64 => {
-                let mut b = flat;
-                for &(i, k) in &case.nans {
-                    b[nan_at(i, k)] = f64::NAN;
-                }
-                Buffer::F64(b)
-            }
-            Dtype::I32 => Buffer::I32(flat.iter().map(|&x| x.round() as i32).collect()),
-            Dtype::I16 => Buffer::I16(
-                flat.iter()
-                    .map(|&x| {
-                        assert!(x.abs() < 32767.0, "i16 overflow in a generated case: {x}");
-                        x.round() as i16
-                    })
-                    .collect(),
-            ),
+            Dtype::F32 => Buffer::F32(fill(case, |x| x as f32, Some(f32::NAN))),
+            Dtype::F64 => Buffer::F64(fill(case, |x| x, Some(f64::NAN))),
+            Dtype::I32 => Buffer::I32(fill(case, |x| x.round() as i32, None)),
+            Dtype::I16 => Buffer::I16(fill(
+                case,
+                |x| {
+                    assert!(x.abs() < 32767.0, "i16 overflow in a generated case: {x}");
+                    x.round() as i16
+                },
+                None,
+            )),
         }
     }
 
@@ -271,16 +283,20 @@ pub fn backends() -> Vec<CpuBackend> {
         .collect()
 }
 
-/// Compares `got` with the reference's statistics of the same channel; panics with `what` on a mismatch.
-pub fn compare(case: &Case, plan: &Plan, want: &[RevStats], got: &[RevStats], what: &str) {
+/// Compares `got` with the reference's statistics `want` of the same
+/// channel, row by row through the one solve; panics with `what` on a
+/// mismatch. Returns the number of valid revolutions whose numbers were
+/// compared (invalid ones are compared on their invalid counts only).
+pub fn compare(case: &Case, plan: &Plan, want: &[RevStats], got: &[RevStats], what: &str) -> usize {
     assert_eq!(want.len(), got.len(), "{what}: revolution count");
     let period = plan.period_s();
     let drift_per_period = case.drift.abs() * period;
     let rate_floor = 1e-6 * (4.0 * case.amplitude + drift_per_period) / period * RAD_S_TO_DEG_H;
     let rows_want = gyro_rows(0, plan, want, None);
     let rows_got = gyro_rows(0, plan, got, None);
+    let mut compared = 0;
     for (k, (w, g)) in want.iter().zip(got).enumerate() {
-        let rev = &plan.revolutions.get(k);
+        let rev = &plan.revolutions().get(k);
         let at = || {
             format!(
                 "{what}: revolution {k} (index {}, starts {}..{})",
@@ -288,22 +304,12 @@ pub fn compare(case: &Case, plan: &Plan, want: &[RevStats], got: &[RevStats], wh
             )
         };
         assert_eq!(w.invalid, g.invalid, "{}: invalid count", at());
-        assert_eq!(w.count, g.count, "{}: count", at());
-        assert_eq!(w.rate_count, g.rate_count, "{}: rate count", at());
+        let (rw, rg) = (&rows_want[k], &rows_got[k]);
+        assert_eq!(rw.samples, rg.samples, "{}: window starts", at());
         if w.invalid != 0 {
             continue;
         }
-        let n = w.count as f64;
-        for (a, b, name) in [
-            (w.sum_cos2, g.sum_cos2, "Σcos²"),
-            (w.sum_sin2, g.sum_sin2, "Σsin²"),
-            (w.sum_cos_sin, g.sum_cos_sin, "Σcos sin"),
-        ] {
-            assert!((a - b).abs() <= 1e-9 * n, "{}: {name} {a} vs {b}", at());
-        }
-        let (rw, rg) = (&rows_want[k], &rows_got[k]);
         assert_eq!(rw.valid, rg.valid, "{}: validity", at());
-        let urad = 0.01;
         for (a, b, name) in [
             (
                 rw.tilt_z_uncorrected_urad,
@@ -319,9 +325,10 @@ pub fn compare(case: &Case, plan: &Plan, want: &[RevStats], got: &[RevStats], wh
             (rw.tilt_x_q1_urad, rg.tilt_x_q1_urad, "pick q1"),
             (rw.tilt_z_q2_urad, rg.tilt_z_q2_urad, "pick q2"),
             (rw.tilt_x_q3_urad, rg.tilt_x_q3_urad, "pick q3"),
+            (rw.residual_urad, rg.residual_urad, "residual"),
         ] {
             assert!(
-                a.is_nan() && b.is_nan() || (a - b).abs() <= urad,
+                a.is_nan() && b.is_nan() || (a - b).abs() <= URAD_TOLERANCE,
                 "{}: {name} {a} vs {b} µrad (Δ {:.3e})",
                 at(),
                 a - b
@@ -342,53 +349,103 @@ pub fn compare(case: &Case, plan: &Plan, want: &[RevStats], got: &[RevStats], wh
             at(),
             a - b
         );
-        let (a, b) = (rw.residual_urad, rg.residual_urad);
-        let cancel = 2.0 * (1e-6 * w.sum_y2 / n).sqrt() * 1e6;
-        assert!(
-            a.is_nan() && b.is_nan() || (a - b).abs() <= 0.05f64.max(1e-4 * a.abs()).max(cancel),
-            "{}: residual {a} vs {b} µrad",
-            at()
+        compared += 1;
+    }
+    compared
+}
+
+/// Every µrad column (tilts, picks, residual) agrees with the reference
+/// within this, µrad: the target of DESIGN §3, far below any sensor's noise.
+pub const URAD_TOLERANCE: f64 = 0.01;
+
+/// Runs `case` through the reference and `backend` (all channels at once);
+/// compares every gyro; returns the valid revolutions compared.
+pub fn check_backend(case: &Case, backend: &dyn Backend) -> usize {
+    let buffer = Buffer::build(case);
+    let (channels, plans) = channels(case, &buffer);
+    let reference = reference_stats(&channels, &plans);
+    let all = backend
+        .all_revolution_stats(&channels, &plans, &Progress::hidden())
+        .unwrap_or_else(|e| panic!("{}: {case:?}: {e}", backend.name()));
+    let mut compared = 0;
+    for (g, ((want, got), plan)) in reference.iter().zip(&all).zip(&plans).enumerate() {
+        compared += compare(
+            case,
+            plan,
+            want,
+            got,
+            &format!("{}, gyro {g}, {case:?}", backend.info().detail),
         );
     }
+    compared
+}
+
+/// The reference's statistics of every channel.
+pub fn reference_stats(channels: &[Channel<'_>], plans: &[Plan]) -> Vec<Vec<RevStats>> {
+    ReferenceBackend::new()
+        .all_revolution_stats(channels, plans, &Progress::hidden())
+        .expect("reference")
 }
 
 /// Runs `case` through the reference and every CPU path (and, for each, both
 /// the parallel entry point and the one-channel one); compares everything.
-pub fn check(case: &Case) {
-    let buffer = Buffer::build(case);
-    let (channels, plans) = channels(case, &buffer);
-    let reference: Vec<Vec<RevStats>> = channels
-        .iter()
-        .zip(&plans)
-        .map(|(c, p)| {
-            ReferenceBackend::new()
-                .revolution_stats(c, p)
-                .expect("reference")
-        })
-        .collect();
+/// Panics if no revolution at all was compared.
+pub fn check(case: &Case) -> usize {
+    let mut compared = 0;
     for cpu in backends() {
-        let all = cpu
-            .all_revolution_stats(&channels, &plans, &Progress::hidden())
-            .expect("cpu backend");
-        for (g, ((want, got), plan)) in reference.iter().zip(&all).zip(&plans).enumerate() {
-            compare(
-                case,
-                plan,
-                want,
-                got,
-                &format!("{:?} path, gyro {g}, {case:?}", cpu.path()),
-            );
-        }
+        compared += check_backend(case, &cpu);
+        let buffer = Buffer::build(case);
+        let (channels, plans) = channels(case, &buffer);
+        let want = reference_stats(&channels[..1], &plans[..1]);
         let one = cpu
             .revolution_stats(&channels[0], &plans[0])
             .expect("cpu backend");
-        compare(
+        compared += compare(
             case,
             &plans[0],
-            &reference[0],
+            &want[0],
             &one,
             &format!("{:?} path, one channel", cpu.path()),
         );
+    }
+    compared
+}
+
+/// Adds up the revolutions compared by many checks and fails, when
+/// dropped, if none was: a test whose cases all turned out invalid (or
+/// empty) compared nothing and must not pass.
+pub struct Tally {
+    what: String,
+    compared: usize,
+}
+
+impl Tally {
+    pub fn new(what: impl Into<String>) -> Tally {
+        Tally {
+            what: what.into(),
+            compared: 0,
+        }
+    }
+
+    pub fn add(&mut self, compared: usize) {
+        self.compared += compared;
+    }
+
+    pub fn count(&self) -> usize {
+        self.compared
+    }
+}
+
+impl Drop for Tally {
+    fn drop(&mut self) {
+        if !std::thread::panicking() {
+            assert!(
+                self.compared > 0,
+                "{}: no valid revolution was compared",
+                self.what
+            );
+            eprintln!("{}: {} revolutions compared", self.what, self.compared);
+        }
     }
 }
 

@@ -5,9 +5,7 @@
 //! and quantity — on every SIMD path this CPU runs, the portable fallback
 //! included. Tolerances: see `cpu_support`.
 
-mod cpu_support;
-
-use cpu_support::{Case, DTYPES, LAYOUTS, QUANTITIES, check};
+use crate::harness::{Case, DTYPES, LAYOUTS, QUANTITIES, check};
 use spinoff::backend::cpu::{GROUP, SEGMENT_ROWS, SPAN_STARTS};
 use spinoff::manifest::{Layout, Quantity};
 use spinoff::npy::Dtype;

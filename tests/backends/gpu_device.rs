@@ -8,9 +8,10 @@ use std::io::Write;
 use std::path::PathBuf;
 use std::time::Instant;
 
+use crate::harness;
 use rayon::prelude::*;
+use spinoff::backend::gpu::GpuBackend;
 use spinoff::backend::{Backend, CpuBackend, ReferenceBackend};
-use spinoff::gpu::GpuBackend;
 use spinoff::progress::Progress;
 use spinoff::recording::Recording;
 
@@ -102,36 +103,25 @@ fn large_recording_bench() {
     let gpu = GpuBackend::new().expect("a GPU adapter");
     eprintln!("adapter: {}", gpu.adapter());
 
-    // Agreement on the large recording: gyros 0 and 1 against the reference.
-    let mut worst = 0.0f64;
+    // Agreement on the large recording: gyros 0 and 1 against the
+    // reference, in the shared harness's terms (every µrad column within
+    // 0.01 µrad; the case describes the data for the rate offset's floor).
+    let described = harness::Case {
+        drift: 0.22,
+        amplitude: 1e-4,
+        ..harness::Case::new(2.0, samples)
+    };
+    let mut compared = 0;
     for g in 0..2 {
         let want = ReferenceBackend::new()
             .revolution_stats(&channels[g], &plans[g])
             .expect("reference");
         let got = gpu.revolution_stats(&channels[g], &plans[g]).expect("gpu");
-        assert_eq!(want.len(), got.len());
-        let gain = plans[g].fundamental_gain();
-        for (k, (r, s)) in want.iter().zip(&got).enumerate() {
-            assert_eq!(r.invalid, s.invalid);
-            let (fr, fs) = (spinoff::solve::fit(r, gain), spinoff::solve::fit(s, gain));
-            if fr.conditioned {
-                let d = (fr.c - fs.c).abs().max((fr.s - fs.s).abs());
-                assert!(
-                    d <= 1e-8,
-                    "gyro {g} revolution {k}: tilt differs by {d:e} rad"
-                );
-                worst = worst.max(d);
-            }
-            assert!(
-                (r.rate_sum - s.rate_sum).abs() <= 1e-6 * r.rate_sum.abs() + 1e-12 * r.count as f64,
-                "gyro {g} revolution {k}: rate sum {} vs {}",
-                r.rate_sum,
-                s.rate_sum
-            );
-        }
+        compared += harness::compare(&described, &plans[g], &want, &got, &format!("gyro {g}"));
     }
+    assert!(compared > 0, "no revolution compared");
 
-    let times = spinoff::gpu::bench_gpu(&channels, &plans).expect("gpu bench");
+    let times = spinoff::backend::gpu::bench_gpu(&channels, &plans).expect("gpu bench");
     let t = Instant::now();
     CpuBackend::new()
         .all_revolution_stats(&channels, &plans, &Progress::hidden())
@@ -169,7 +159,7 @@ fn large_recording_bench() {
         "| cpu backend                  | {cpu_s:7.3} | {:13.2} |",
         gbs(cpu_s)
     );
-    println!("| gpu vs reference, max |Δtilt| | {worst:.1e} rad (target 1e-8) |  |");
+    println!("| gpu vs reference              | {compared} revolutions within 0.01 µrad |  |");
     if std::env::var("SPINOFF_DEVICE_KEEP").is_err() {
         let _ = std::fs::remove_file(dir.join("large.npy"));
     }

@@ -2,7 +2,7 @@
 //! unwrapped, both layouts, every dtype and unit (counts with a scale), and
 //! angle vs rate vs delta-angle input.
 
-mod common;
+use crate::common;
 
 use common::run;
 use spinoff::solve::RevolutionRow;

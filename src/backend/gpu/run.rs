@@ -7,9 +7,10 @@ use std::sync::{Arc, Mutex};
 
 use super::chunks::{BLOCK, Chunk, SERIAL_TILE, TILE, plan_chunks};
 use super::context::{Context, Item, Params, Partial};
-use super::host::{Format, PhaseTable, native_bytes, theta_df};
+use super::host::{Format, native_bytes, theta_df};
 use super::{GpuOptions, Reduction};
 use crate::error::{Error, Result};
+use crate::phase::{self, PhaseTable, Rotation};
 use crate::plan::{Lag, Plan};
 use crate::progress::Progress;
 use crate::recording::Channel;
@@ -342,7 +343,10 @@ struct Job<'c, 'a> {
     plan: &'c Plan,
     format: Format,
     reduction: Reduction,
+    /// The host phase tables (rotation of the sums).
     table: PhaseTable,
+    /// The weights uploaded to the device.
+    trig: Vec<[f32; 2]>,
     chunks: Vec<Chunk>,
     acc: Vec<RevAcc>,
     /// Per chunk, its blocks' non-finite counts.
@@ -371,17 +375,17 @@ fn params(ctx: &Context, job: &Job<'_, '_>, chunk: &Chunk) -> Params {
     let p = period.unwrap_or(1.0);
     let period_hi = p as f32;
     Params {
-        half_w: weights(&plan.half),
-        full_w: weights(&plan.full),
+        half_w: weights(&plan.half()),
+        full_w: weights(&plan.full()),
         len: chunk.len as u32,
         owned: chunk.owned as u32,
         blocks: chunk.blocks() as u32,
         format: job.format as u32,
         wrap: u32::from(period.is_some()),
-        half_whole: plan.half.whole as u32,
-        full_whole: plan.full.whole as u32,
-        frac_mask: u32::from(plan.half.is_fractional())
-            | (u32::from(plan.full.is_fractional()) << 1),
+        half_whole: plan.half().whole() as u32,
+        full_whole: plan.full().whole() as u32,
+        frac_mask: u32::from(plan.half().is_fractional())
+            | (u32::from(plan.full().is_fractional()) << 1),
         n_items: chunk.items.len() as u32,
         n_picks: chunk.picks.len() as u32,
         groups_x: ctx.groups_x(),
@@ -413,14 +417,16 @@ pub(crate) fn run(
     let mut jobs = Vec::with_capacity(channels.len());
     for (channel, plan) in channels.iter().zip(plans) {
         let format = Format::of(channel);
-        if plan.len != channel.len {
+        if plan.channel_len() != channel.len {
             return Err(Error::Gpu(format!(
                 "gyro {}: the plan is for {} samples, the channel has {}",
-                channel.index, plan.len, channel.len
+                channel.index,
+                plan.channel_len(),
+                channel.len
             )));
         }
         let reduction = options.reduction.unwrap_or(
-            if ctx.adapter.is_cpu || plan.samples_per_revolution < TILE as f64 {
+            if ctx.adapter.is_cpu || plan.samples_per_revolution() < TILE as f64 {
                 Reduction::Thread
             } else {
                 Reduction::Workgroup
@@ -432,18 +438,20 @@ pub(crate) fn run(
         };
         let chunks = plan_chunks(plan, caps.samples(format), caps.items, tile)
             .map_err(|e| Error::Gpu(format!("gyro {}: {e}", channel.index)))?;
+        let table = PhaseTable::new(plan);
         jobs.push(Job {
             channel,
             plan,
             format,
             reduction,
-            table: PhaseTable::new(plan),
-            acc: vec![RevAcc::default(); plan.revolutions.len()],
+            trig: trig(&table, plan),
+            table,
+            acc: vec![RevAcc::default(); plan.revolutions().len()],
             blocks: vec![Vec::new(); chunks.len()],
             chunks,
         });
     }
-    let table_len = jobs.iter().map(|j| j.table.trig.len()).max().unwrap_or(1);
+    let table_len = jobs.iter().map(|j| j.trig.len()).max().unwrap_or(1);
     let max_binding = ctx.limits.max_storage_buffer_binding_size;
     if (table_len * 8) as u64 > max_binding {
         return Err(Error::Gpu(format!(
@@ -515,7 +523,7 @@ pub(crate) fn run(
                     let mut blocks = Vec::new();
                     theta_df(
                         job.channel,
-                        job.plan.sample_rate_hz,
+                        job.plan.sample_rate_hz(),
                         chunk.lo,
                         chunk.len,
                         chunk.owned,
@@ -544,7 +552,7 @@ pub(crate) fn run(
             slot.table_of = None;
         }
         if slot.table_of != Some(j) {
-            q.write_buffer(&slot.trig, 0, bytemuck::cast_slice(&job.table.trig));
+            q.write_buffer(&slot.trig, 0, bytemuck::cast_slice(&job.trig));
             slot.table_of = Some(j);
         }
         q.write_buffer(
@@ -697,10 +705,10 @@ fn finish(
             bytemuck::cast_slice(&view[..chunk.items.len() * std::mem::size_of::<Partial>()]);
         for (p, &r) in partials.iter().zip(&chunk.item_rev) {
             let a = &mut job.acc[r as usize];
-            a.y_cos += p.y_cos as f64;
-            a.y_sin += p.y_sin as f64;
-            a.y2 += p.y2 as f64;
-            a.rate += p.rate_hi as f64 + p.rate_lo as f64;
+            a.y_cos += Partial::sum(p.y_cos);
+            a.y_sin += Partial::sum(p.y_sin);
+            a.y2 += Partial::sum(p.y2);
+            a.rate += Partial::sum(p.rate);
         }
         let picks_at = picks_off as usize;
         let picks: &[f32] = bytemuck::cast_slice(&view[picks_at..picks_at + chunk.picks.len() * 4]);
@@ -781,45 +789,46 @@ impl Segments {
     }
 }
 
-/// Turns one channel's accumulators into the reference's statistics (f64).
+/// Turns one channel's accumulators into the reference's statistics (f64),
+/// rotated and interpolated by the host [`phase`] module.
 fn assemble(job: &Job<'_, '_>) -> Vec<RevStats> {
     let plan = job.plan;
     let scale = job.format.scale(job.channel);
     let segments = Segments::new(job);
-    let t = &job.table;
-    plan.revolutions
+    let mut rotation = Rotation::default();
+    plan.revolutions()
         .iter()
         .zip(&job.acc)
         .map(|(rev, acc)| {
-            let m = rev.end - rev.start;
-            let (sa, ca) = plan.phase_rad(&rev, rev.start).sin_cos();
-            let (yc, ys) = (acc.y_cos * scale, acc.y_sin * scale);
-            let (cc, cs, ss) = (t.cc[m], t.cs[m], t.ss[m]);
+            let r = rotation.of(&job.table, &rev);
+            let [sum_y_cos, sum_y_sin] =
+                PhaseTable::rotate([acc.y_cos * scale, acc.y_sin * scale], r);
             let mut picks = [f64::NAN; 4];
             for (q, pick) in rev.picks.iter().enumerate() {
                 if let Some(p) = pick {
                     let [a, b] = acc.picks[q];
-                    picks[q] = scale
-                        * if p.frac == 0.0 {
-                            a
-                        } else {
-                            a + p.frac * (b - a)
-                        };
+                    picks[q] = scale * phase::interpolate_pick(p, a, || b);
                 }
             }
             RevStats {
-                count: m as u64,
-                sum_y_cos: ca * yc - sa * ys,
-                sum_y_sin: sa * yc + ca * ys,
-                sum_cos2: ca * ca * cc - 2.0 * ca * sa * cs + sa * sa * ss,
-                sum_sin2: sa * sa * cc + 2.0 * sa * ca * cs + ca * ca * ss,
-                sum_cos_sin: ca * sa * (cc - ss) + (ca * ca - sa * sa) * cs,
+                sum_y_cos,
+                sum_y_sin,
                 sum_y2: acc.y2 * scale * scale,
                 picks,
                 rate_sum: acc.rate * scale,
-                rate_count: m as u64,
                 invalid: segments.invalid(job.channel, rev.footprint.0, rev.footprint.1),
             }
         })
+        .collect()
+}
+
+/// The phase table as (cos βk, sin βk) f32 pairs for the device, one per
+/// window-start offset of the plan's longest revolution.
+fn trig(table: &PhaseTable, plan: &Plan) -> Vec<[f32; 2]> {
+    let len = plan.revolutions().max_window_starts().max(1);
+    table.cos32()[..len]
+        .iter()
+        .zip(&table.sin32()[..len])
+        .map(|(&c, &s)| [c, s])
         .collect()
 }

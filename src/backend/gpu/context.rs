@@ -63,20 +63,29 @@ pub(crate) struct Item {
     pub pad: u32,
 }
 
-/// One work item's sums, in stored units.
+/// One work item's sums, in stored units, each as an unevaluated f32 pair
+/// `hi + lo` (compensated sums: stencil.wgsl says why).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
 pub(crate) struct Partial {
-    pub y_cos: f32,
-    pub y_sin: f32,
-    pub y2: f32,
-    pub rate_hi: f32,
-    pub rate_lo: f32,
+    pub y_cos: [f32; 2],
+    pub y_sin: [f32; 2],
+    pub y2: [f32; 2],
+    pub rate: [f32; 2],
+}
+
+impl Partial {
+    /// A pair's value in f64.
+    pub fn sum(pair: [f32; 2]) -> f64 {
+        f64::from(pair[0]) + f64::from(pair[1])
+    }
 }
 
 /// Device, queue, pipelines; made once.
 pub(crate) struct Context {
     pub adapter: AdapterSummary,
+    /// Why this adapter: named by `WGPU_ADAPTER_NAME`, or the best found.
+    pub why: String,
     pub device: wgpu::Device,
     pub queue: wgpu::Queue,
     pub limits: wgpu::Limits,
@@ -120,23 +129,32 @@ fn summary(info: &wgpu::AdapterInfo) -> AdapterSummary {
     }
 }
 
+/// The APIs spinoff looks for adapters on: Vulkan, Metal, DX12. Not OpenGL:
+/// its compute is a downlevel subset, and wgpu's EGL probe connects to a
+/// Wayland display, which prints `error: XDG_RUNTIME_DIR is invalid or not
+/// set in the environment` on stderr on every headless machine (a
+/// successful run must not print an `error` line).
+const APIS: wgpu::Backends = wgpu::Backends::PRIMARY;
+
 fn instance() -> wgpu::Instance {
-    wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env())
+    let mut desc = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
+    // `WGPU_BACKEND` may narrow the choice further, never widen it to GL.
+    desc.backends &= APIS;
+    wgpu::Instance::new(desc)
 }
 
 /// Adapters that can run the shaders, best first.
 fn suitable(instance: &wgpu::Instance) -> Vec<wgpu::Adapter> {
-    let mut adapters: Vec<wgpu::Adapter> =
-        pollster::block_on(instance.enumerate_adapters(wgpu::Backends::all()))
-            .into_iter()
-            .filter(|a| {
-                let down = a.get_downlevel_capabilities();
-                let limits = a.limits();
-                down.flags.contains(wgpu::DownlevelFlags::COMPUTE_SHADERS)
-                    && limits.max_storage_buffers_per_shader_stage >= 6
-                    && limits.max_compute_invocations_per_workgroup >= 256
-            })
-            .collect();
+    let mut adapters: Vec<wgpu::Adapter> = pollster::block_on(instance.enumerate_adapters(APIS))
+        .into_iter()
+        .filter(|a| {
+            let down = a.get_downlevel_capabilities();
+            let limits = a.limits();
+            down.flags.contains(wgpu::DownlevelFlags::COMPUTE_SHADERS)
+                && limits.max_storage_buffers_per_shader_stage >= 6
+                && limits.max_compute_invocations_per_workgroup >= 256
+        })
+        .collect();
     let rank = |a: &wgpu::Adapter| {
         let info = a.get_info();
         let kind = match info.device_type {
@@ -318,10 +336,14 @@ impl Context {
                     storage(8, false),
                 ],
             });
-            let prep_module =
-                device.create_shader_module(wgpu::include_wgsl!("../../shaders/prep.wgsl"));
-            let stencil_module =
-                device.create_shader_module(wgpu::include_wgsl!("../../shaders/stencil.wgsl"));
+            let module = |label: &str, wgsl: &'static str| {
+                device.create_shader_module(wgpu::ShaderModuleDescriptor {
+                    label: Some(label),
+                    source: wgpu::ShaderSource::Wgsl(wgsl.into()),
+                })
+            };
+            let prep_module = module("prep.wgsl", super::PREP_WGSL);
+            let stencil_module = module("stencil.wgsl", super::STENCIL_WGSL);
             let pipeline =
                 |layout: &wgpu::BindGroupLayout, module: &wgpu::ShaderModule, entry: &str| {
                     let pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
@@ -368,8 +390,13 @@ impl Context {
             None => 256 << 20,
         };
         let chunk_bytes = clamp_chunk_bytes(&limits, options.chunk_bytes.unwrap_or(default_bytes));
+        let why = match std::env::var("WGPU_ADAPTER_NAME") {
+            Ok(name) => format!("named by WGPU_ADAPTER_NAME={name:?}"),
+            Err(_) => "the best suitable adapter found (discrete, integrated, virtual, other, then CPU emulation)".into(),
+        };
         Ok(Context {
             adapter: summary,
+            why,
             device,
             queue,
             limits,

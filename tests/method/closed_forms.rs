@@ -33,7 +33,7 @@ fn y_all(theta: &[f64], plan: &Plan) -> Vec<f64> {
     let samples = Samples::F64(theta);
     let ch = Channel::contiguous(samples, Quantity::Angle, 1.0, false);
     let (rebuilt, _) = angle_rad(&ch, FS);
-    (0..=plan.last_window_start.unwrap())
+    (0..=plan.last_window_start().unwrap())
         .map(|i| second_difference(&rebuilt, i, plan).0)
         .collect()
 }
@@ -50,7 +50,7 @@ fn parabola_gives_2ah2_on_every_lag() {
                 a * t * t + b * t + c
             })
             .collect();
-        let h_s = p.half.samples() / FS;
+        let h_s = p.half().samples() / FS;
         let expected = 2.0 * a * h_s * h_s / 4.0;
         // Cubic Lagrange interpolation is exact for a parabola, so only
         // rounding remains: a few ulps of the largest |θ| (≤ 2 here) per
@@ -94,7 +94,7 @@ fn constants_ramps_and_half_period_signals_give_zero() {
             // Fractional lags: a T/2-periodic signal is interpolated with the
             // cubic's error bound (3/128)·A·(ω/fs)⁴ per interpolated point, ×4
             // points weighted |1|+|2|; ramps and constants stay exact.
-            let harmonic_bound = if p.half.is_fractional() || p.full.is_fractional() {
+            let harmonic_bound = if p.half().is_fractional() || p.full().is_fractional() {
                 let w_max = 2.0 * w2; // highest harmonic present
                 3.0 * (3.0 / 128.0) * 2e-4 * (w_max / FS).powi(4)
             } else {
@@ -128,13 +128,13 @@ fn revolution_stats_of_a_parabola() {
             .collect();
         let ch = Channel::contiguous(Samples::F64(&theta), Quantity::Angle, 1.0, false);
         let stats = ReferenceBackend::new().revolution_stats(&ch, &p).unwrap();
-        assert_eq!(stats.len(), p.revolutions.len());
-        let h_s = p.half.samples() / FS;
+        assert_eq!(stats.len(), p.revolutions().len());
+        let h_s = p.half().samples() / FS;
         let y = a * h_s * h_s / 2.0;
-        let period = p.full.samples() / FS;
-        for (rev, s) in p.revolutions.iter().zip(&stats) {
+        let period = p.full().samples() / FS;
+        for (rev, s) in p.revolutions().iter().zip(&stats) {
             assert_eq!(s.invalid, 0);
-            assert_eq!(s.count as usize, rev.end - rev.start);
+            let count = (rev.end - rev.start) as f64;
             for (q, pick) in s.picks.iter().enumerate() {
                 if rev.picks[q].is_some() {
                     assert!((pick - y).abs() < 1e-13, "pick {q}: {pick:e} vs {y:e}");
@@ -142,7 +142,7 @@ fn revolution_stats_of_a_parabola() {
                     assert!(pick.is_nan());
                 }
             }
-            assert!((s.sum_y2 - s.count as f64 * y * y).abs() <= 1e-9 * s.sum_y2);
+            assert!((s.sum_y2 - count * y * y).abs() <= 1e-9 * s.sum_y2);
             let expected_rate: f64 = (rev.start..rev.end)
                 .map(|i| {
                     let t = i as f64 / FS;

@@ -1,7 +1,7 @@
 //! Timestamps with an injected gap, a duplicate and jitter: the affected
 //! revolutions are flagged, the others unchanged.
 
-mod common;
+use crate::common;
 
 use std::path::Path;
 
@@ -82,7 +82,7 @@ fn gap_duplicate_and_jitter_flag_exactly_the_revolutions_that_span_them() {
         for (g, plan) in res.plans.iter().enumerate() {
             let rows = res.rows.iter().filter(|r| r.gyro as usize == g);
             let base = clean.rows.iter().filter(|r| r.gyro as usize == g);
-            for ((row, b), rev) in rows.zip(base).zip(&plan.revolutions) {
+            for ((row, b), rev) in rows.zip(base).zip(plan.revolutions()) {
                 let (lo, hi) = rev.footprint;
                 let spans = bad_intervals.iter().any(|&i| lo < i && i <= hi);
                 assert_eq!(

@@ -1,0 +1,252 @@
+//! Where a backend's statistics go: a sink the caller provides (DESIGN §1).
+//!
+//! A backend asks the sink for one [`StatsWriter`] per *part* — a run of
+//! consecutive revolutions of one gyro — and pushes each revolution's
+//! [`RevStats`] into its part's writer, in order, from whatever thread runs
+//! that part. What happens to the statistics (kept, solved into rows,
+//! summarised) is the caller's business: the solve lives in the sink, not in
+//! the backend.
+//!
+//! [`Table`] is the sink the crate's callers use: one gyro-major table of
+//! `T` made from each revolution's statistics by a per-gyro [`MakeRow`]. It
+//! is sound whatever a backend does: its parts are disjoint `&mut` slices
+//! (so no two writers can touch a slot), each writer fills its slice in
+//! order (a push past the end panics), and [`Table::finish`] proves every
+//! slot written by counting — the parts' lengths add up to the table's, so
+//! the sum of the writers' fills equals it only when every slice is full.
+
+use std::mem::MaybeUninit;
+use std::ops::Range;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use crate::error::{Error, Result};
+use crate::memory::GyroMajor;
+use crate::plan::{Plan, Revolution};
+use crate::stats::RevStats;
+
+/// Receives one part's revolutions, in order.
+pub trait StatsWriter: Send {
+    /// The next revolution of the part (`revolution` as the plan gives it)
+    /// and its statistics. Panics past the part's end.
+    fn push(&mut self, revolution: &Revolution, stats: &RevStats);
+}
+
+/// What a backend streams into.
+pub trait StatsSink {
+    /// One writer per entry of `parts`, `(gyro, revolutions)`. Each gyro's
+    /// parts, in the order given, must be consecutive runs of its
+    /// revolutions that start at position 0 and cover all of them;
+    /// otherwise an error, and no writer.
+    fn writers(&mut self, parts: &[(usize, usize)]) -> Result<Vec<Box<dyn StatsWriter + '_>>>;
+}
+
+/// Makes a table entry from one revolution's statistics (one per writer,
+/// cloned from the gyro's: it may keep state across a part's revolutions).
+pub trait MakeRow<T>: Clone + Send {
+    /// The entry of `revolution`.
+    fn make(&mut self, revolution: &Revolution, stats: &RevStats) -> T;
+}
+
+/// Keeps the statistics themselves.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct KeepStats;
+
+impl MakeRow<RevStats> for KeepStats {
+    #[inline]
+    fn make(&mut self, _: &Revolution, stats: &RevStats) -> RevStats {
+        *stats
+    }
+}
+
+/// A gyro-major table of `T`, one per revolution of every plan, filled by
+/// the writers it hands out (module docs).
+pub struct Table<T, M> {
+    table: GyroMajor<T>,
+    lens: Vec<usize>,
+    makers: Vec<M>,
+    filled: AtomicUsize,
+    /// Whether `writers` has handed out the slots (it does so once).
+    handed_out: bool,
+}
+
+impl<T: Copy + Send, M: MakeRow<T>> Table<T, M> {
+    /// Room for every revolution of `plans`; gyro `g`'s entries are made by
+    /// `makers[g]` (panics unless there is one maker per plan).
+    pub fn new(plans: &[Plan], makers: Vec<M>) -> Table<T, M> {
+        assert_eq!(
+            plans.len(),
+            makers.len(),
+            "a table needs one row maker per plan"
+        );
+        let lens: Vec<usize> = plans.iter().map(|p| p.revolutions().len()).collect();
+        Table {
+            table: GyroMajor::new(lens.iter().copied()),
+            lens,
+            makers,
+            filled: AtomicUsize::new(0),
+            handed_out: false,
+        }
+    }
+
+    /// The table and each gyro's range of it, once every slot is written;
+    /// an error naming the shortfall otherwise.
+    pub fn finish(self) -> Result<(Vec<T>, Vec<Range<usize>>)> {
+        let total: usize = self.lens.iter().sum();
+        let filled = self.filled.into_inner();
+        if filled != total {
+            return Err(Error::Backend(format!(
+                "the backend wrote {filled} of {total} revolutions"
+            )));
+        }
+        // SAFETY: `writers` hands out, once, disjoint slot slices whose
+        // lengths add up to `total` (it checks that the parts cover every
+        // gyro exactly),
+        // each writer writes its slots in order and adds its count to
+        // `filled` when dropped, and a push past a slice's end panics. So
+        // `filled == total` (checked above) means every slot of the table
+        // was written.
+        Ok(unsafe { self.table.assume_written() })
+    }
+}
+
+impl<T: Copy + Send, M: MakeRow<T>> StatsSink for Table<T, M> {
+    fn writers(&mut self, parts: &[(usize, usize)]) -> Result<Vec<Box<dyn StatsWriter + '_>>> {
+        // Check the parts first: consecutive, covering, per gyro.
+        let mut taken = vec![0usize; self.lens.len()];
+        for &(g, n) in parts {
+            let Some(t) = taken.get_mut(g) else {
+                return Err(Error::Backend(format!(
+                    "a part names gyro {g} of {}",
+                    self.lens.len()
+                )));
+            };
+            *t += n;
+        }
+        if taken != self.lens {
+            return Err(Error::Backend(format!(
+                "the parts cover {taken:?} revolutions per gyro, the plans have {:?}",
+                self.lens
+            )));
+        }
+        // Once only: a second set of writers would count slots twice.
+        if std::mem::replace(&mut self.handed_out, true) {
+            return Err(Error::Backend("a table hands out its writers once".into()));
+        }
+        let mut slots = self.table.slots();
+        let filled = &self.filled;
+        let makers = &self.makers;
+        Ok(parts
+            .iter()
+            .map(|&(g, n)| {
+                let (head, tail) = std::mem::take(&mut slots[g]).split_at_mut(n);
+                slots[g] = tail;
+                Box::new(Writer {
+                    slots: head,
+                    at: 0,
+                    maker: makers[g].clone(),
+                    filled,
+                }) as Box<dyn StatsWriter + '_>
+            })
+            .collect())
+    }
+}
+
+/// One part's writer: its slots, filled in order.
+struct Writer<'a, T, M> {
+    slots: &'a mut [MaybeUninit<T>],
+    at: usize,
+    maker: M,
+    filled: &'a AtomicUsize,
+}
+
+impl<T: Copy + Send, M: MakeRow<T>> StatsWriter for Writer<'_, T, M> {
+    #[inline]
+    fn push(&mut self, revolution: &Revolution, stats: &RevStats) {
+        let row = self.maker.make(revolution, stats);
+        self.slots[self.at].write(row);
+        self.at += 1;
+    }
+}
+
+impl<T, M> Drop for Writer<'_, T, M> {
+    fn drop(&mut self) {
+        self.filled.fetch_add(self.at, Ordering::Relaxed);
+    }
+}
+
+/// Every revolution's statistics of `plans`, per gyro: `stream` runs a
+/// backend into a [`Table`] of [`KeepStats`].
+pub fn collect(
+    plans: &[Plan],
+    stream: impl FnOnce(&mut dyn StatsSink) -> Result<()>,
+) -> Result<Vec<Vec<RevStats>>> {
+    let mut table = Table::new(plans, vec![KeepStats; plans.len()]);
+    stream(&mut table)?;
+    let (all, ranges) = table.finish()?;
+    Ok(ranges.into_iter().map(|r| all[r].to_vec()).collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::manifest::{GyroEntry, Quantity};
+
+    fn plans() -> Vec<Plan> {
+        let g = GyroEntry {
+            name: "g".into(),
+            rotation_hz: 2.0,
+            phase0_deg: 0.0,
+        };
+        vec![
+            Plan::new(&g, 100.0, 1000, Quantity::Angle).unwrap(),
+            Plan::new(&g, 100.0, 500, Quantity::Angle).unwrap(),
+        ]
+    }
+
+    #[test]
+    fn parts_that_do_not_cover_every_gyro_are_refused() {
+        let plans = plans();
+        let (a, b) = (plans[0].revolutions().len(), plans[1].revolutions().len());
+        let mut t = Table::new(&plans, vec![KeepStats; 2]);
+        // Too few, too many, a gyro that does not exist.
+        for parts in [
+            vec![(0, a), (1, b - 1)],
+            vec![(0, a), (1, b), (1, 1)],
+            vec![(0, a), (1, b), (2, 1)],
+        ] {
+            assert!(t.writers(&parts).is_err(), "{parts:?} accepted");
+        }
+        assert_eq!(t.writers(&[(0, 3), (1, b), (0, a - 3)]).unwrap().len(), 3);
+        // A second set of writers would count slots twice.
+        assert!(t.writers(&[(0, a), (1, b)]).is_err());
+    }
+
+    #[test]
+    fn a_table_with_unwritten_slots_is_an_error_not_uninitialised_rows() {
+        // The former hole: rows assumed written when a backend (or a caller
+        // zipping plans with shorter statistics) left some out.
+        let plans = plans();
+        let (a, b) = (plans[0].revolutions().len(), plans[1].revolutions().len());
+        let mut t = Table::new(&plans, vec![KeepStats; 2]);
+        {
+            let mut w = t.writers(&[(0, a), (1, b)]).unwrap();
+            let rev = plans[0].revolutions().get(0);
+            w[0].push(&rev, &RevStats::default());
+        }
+        let err = t.finish().unwrap_err().to_string();
+        assert!(err.contains(&format!("wrote 1 of {}", a + b)), "{err}");
+    }
+
+    #[test]
+    #[should_panic]
+    fn a_push_past_the_part_panics() {
+        let plans = plans();
+        let (a, b) = (plans[0].revolutions().len(), plans[1].revolutions().len());
+        let mut t = Table::new(&plans, vec![KeepStats; 2]);
+        let mut w = t.writers(&[(0, a), (1, b)]).unwrap();
+        let rev = plans[1].revolutions().get(0);
+        for _ in 0..=b {
+            w[1].push(&rev, &RevStats::default());
+        }
+    }
+}

@@ -1,0 +1,261 @@
+//! Everything about a revolution that depends on the phase alone, computed
+//! once on the host in f64 and shared by every backend and by the solve
+//! (DESIGN §1): the weight tables, the rotation by each revolution's phase
+//! offset, the data-independent sums of the 2×2 fit, and the interpolation
+//! of the quarter-phase picks.
+//!
+//! Window start `i` of revolution `k` has the phase
+//! `φ = ωr·(i − p_k)/fs = a_j + δ_k` with `j = i − start_k`,
+//! `a_j = ωr·j/fs` and `δ_k = ωr·(start_k − p_k)/fs`. Kernels that weight by
+//! the table (`cos a_j`, `sin a_j`, one per plan, whole or fractional `n`
+//! alike) turn their sums into the revolution's with [`Rotation`]:
+//! `Σy·cos φ = cos δ·Σy·cos a − sin δ·Σy·sin a`,
+//! `Σy·sin φ = sin δ·Σy·cos a + cos δ·Σy·sin a`. The data-independent
+//! `Σcos²φ, Σsin²φ, Σcos φ sin φ` ([`WeightSums`]) come from f64 prefix sums
+//! of the table, rotated the same way, so they are exact to f64 rounding.
+
+use crate::plan::{Pick, Plan, Revolution};
+
+/// Zero padding after the tables, so a vector load never needs a bounds special case.
+pub const PAD: usize = 16;
+
+/// The phase tables of one plan.
+#[derive(Clone, Debug)]
+pub struct PhaseTable {
+    /// `cos a_j` as f64, `j` = 0 … [`PhaseTable::len`] − 1, then [`PAD`] zeros.
+    cos64: Vec<f64>,
+    /// `sin a_j` as f64, padded the same way.
+    sin64: Vec<f64>,
+    /// `cos a_j` rounded to f32 (the f32 kernels' weights), padded.
+    cos32: Vec<f32>,
+    /// `sin a_j` rounded to f32, padded.
+    sin32: Vec<f32>,
+    /// `Σ_{j<L} cos² a_j` at index `L`.
+    prefix_cc: Vec<f64>,
+    /// `Σ_{j<L} sin² a_j` at index `L`.
+    prefix_ss: Vec<f64>,
+    /// `Σ_{j<L} cos a_j·sin a_j` at index `L`.
+    prefix_cs: Vec<f64>,
+    /// The same three sums of the f32 weights (exact products in f64), for
+    /// kernels that weight with [`PhaseTable::cos32`] and [`PhaseTable::sin32`].
+    prefix32: Vec<[f64; 3]>,
+    omega_per_sample: f64,
+}
+
+/// The data-independent sums of one revolution's 2×2 normal equations.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct WeightSums {
+    /// Window starts.
+    pub count: u64,
+    /// Σ cos²φ.
+    pub cos2: f64,
+    /// Σ sin²φ.
+    pub sin2: f64,
+    /// Σ cos φ·sin φ.
+    pub cos_sin: f64,
+}
+
+/// The rotation by a revolution's phase offset `δ`, remembered: with a whole
+/// number of samples per revolution every revolution starts at the same `δ`
+/// (up to the rounding of `p_k`), so its `sin_cos` is computed once per run
+/// of revolutions, not once per revolution.
+#[derive(Clone, Copy, Debug)]
+pub struct Rotation {
+    delta: f64,
+    sin_cos: (f64, f64),
+}
+
+impl Default for Rotation {
+    fn default() -> Self {
+        Rotation {
+            delta: f64::NAN,
+            sin_cos: (f64::NAN, f64::NAN),
+        }
+    }
+}
+
+impl Rotation {
+    /// `(sin δ, cos δ)` of revolution `rev` of the table's plan. A `δ`
+    /// within 10⁻¹² rad of the last one reuses it (an error of 10⁻¹²
+    /// relative in the rotated sums, far below f32 kernels' 10⁻⁷).
+    #[inline]
+    pub fn of(&mut self, table: &PhaseTable, rev: &Revolution) -> (f64, f64) {
+        let delta = table.omega_per_sample * (rev.start as f64 - rev.phase_zero);
+        if (delta - self.delta).abs() > 1e-12 || self.delta.is_nan() {
+            *self = Rotation {
+                delta,
+                sin_cos: delta.sin_cos(),
+            };
+        }
+        self.sin_cos
+    }
+}
+
+impl PhaseTable {
+    /// The tables for `plan`: one entry per window-start offset of its
+    /// longest revolution (`⌈n⌉ + 1`), then [`PAD`] zeros.
+    pub fn new(plan: &Plan) -> PhaseTable {
+        let len = plan.samples_per_revolution().ceil() as usize + 1;
+        let omega_per_sample = plan.omega_r() / plan.sample_rate_hz();
+        let (mut cos64, mut sin64) = (Vec::with_capacity(len + PAD), Vec::with_capacity(len + PAD));
+        for j in 0..len {
+            let (s, c) = (omega_per_sample * j as f64).sin_cos();
+            cos64.push(c);
+            sin64.push(s);
+        }
+        let prefix = |f: &dyn Fn(f64, f64) -> f64| {
+            let mut p = Vec::with_capacity(len + 1);
+            let mut acc = 0.0;
+            p.push(0.0);
+            for j in 0..len {
+                acc += f(cos64[j], sin64[j]);
+                p.push(acc);
+            }
+            p
+        };
+        let prefix_cc = prefix(&|c, _| c * c);
+        let prefix_ss = prefix(&|_, s| s * s);
+        let prefix_cs = prefix(&|c, s| c * s);
+        cos64.resize(len + PAD, 0.0);
+        sin64.resize(len + PAD, 0.0);
+        let cos32: Vec<f32> = cos64.iter().map(|&x| x as f32).collect();
+        let sin32: Vec<f32> = sin64.iter().map(|&x| x as f32).collect();
+        let mut prefix32 = Vec::with_capacity(len + 1);
+        let mut acc = [0.0f64; 3];
+        prefix32.push(acc);
+        for j in 0..len {
+            let (c, s) = (f64::from(cos32[j]), f64::from(sin32[j]));
+            acc = [acc[0] + c * c, acc[1] + s * s, acc[2] + c * s];
+            prefix32.push(acc);
+        }
+        PhaseTable {
+            cos32,
+            sin32,
+            prefix32,
+            cos64,
+            sin64,
+            prefix_cc,
+            prefix_ss,
+            prefix_cs,
+            omega_per_sample,
+        }
+    }
+
+    /// Entries before the padding (`⌈n⌉ + 1`).
+    pub fn len(&self) -> usize {
+        self.prefix_cc.len() - 1
+    }
+
+    /// Whether the table is empty (never: a plan has n ≥ 4).
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// `cos a_j`, padded with [`PAD`] zeros.
+    pub fn cos64(&self) -> &[f64] {
+        &self.cos64
+    }
+
+    /// `sin a_j`, padded with [`PAD`] zeros.
+    pub fn sin64(&self) -> &[f64] {
+        &self.sin64
+    }
+
+    /// `cos a_j` in f32, padded with [`PAD`] zeros.
+    pub fn cos32(&self) -> &[f32] {
+        &self.cos32
+    }
+
+    /// `sin a_j` in f32, padded with [`PAD`] zeros.
+    pub fn sin32(&self) -> &[f32] {
+        &self.sin32
+    }
+
+    /// The data-independent sums of revolution `rev`, rotated by its phase
+    /// offset (`rotation` as from [`Rotation::of`]).
+    #[inline]
+    pub fn weight_sums(&self, rev: &Revolution, rotation: (f64, f64)) -> WeightSums {
+        let count = rev.end - rev.start;
+        let (sd, cd) = rotation;
+        let (cc, ss, cs) = (
+            self.prefix_cc[count],
+            self.prefix_ss[count],
+            self.prefix_cs[count],
+        );
+        WeightSums {
+            count: count as u64,
+            cos2: cd * cd * cc - 2.0 * sd * cd * cs + sd * sd * ss,
+            sin2: sd * sd * cc + 2.0 * sd * cd * cs + cd * cd * ss,
+            cos_sin: sd * cd * (cc - ss) + (cd * cd - sd * sd) * cs,
+        }
+    }
+
+    /// `[Σ c², Σ s², Σ c·s]` of the f32 weights over the first `count`
+    /// window-start offsets (each product exact in f64).
+    #[inline]
+    pub fn sums32(&self, count: usize) -> [f64; 3] {
+        self.prefix32[count]
+    }
+
+    /// `[Σy·cos φ, Σy·sin φ]` of revolution `rev` from the table-weighted
+    /// sums `[Σy·cos a, Σy·sin a]` (the rotation by `δ`, module docs).
+    #[inline]
+    pub fn rotate(sums: [f64; 2], rotation: (f64, f64)) -> [f64; 2] {
+        let (sd, cd) = rotation;
+        [cd * sums[0] - sd * sums[1], sd * sums[0] + cd * sums[1]]
+    }
+}
+
+/// The value at a quarter-phase instant from `y` at the two bracketing
+/// window starts, `a` at `pick.sample` and `b` at `pick.sample + 1` (only
+/// `a` is read when the instant falls on a sample).
+#[inline]
+pub fn interpolate_pick(pick: &Pick, a: f64, b: impl FnOnce() -> f64) -> f64 {
+    if pick.frac == 0.0 {
+        a
+    } else {
+        a + pick.frac * (b() - a)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::manifest::{GyroEntry, Quantity};
+
+    #[test]
+    fn rotated_weight_sums_match_direct_sums() {
+        // Whole and fractional n, both senses: the rotated prefix sums
+        // against direct f64 sums of the phases (rounding only: ~10⁻¹³).
+        for (rate, phase0) in [(-0.7, 33.0), (0.5, 0.0), (1.9607843137254901, 10.0)] {
+            let gyro = GyroEntry {
+                name: "g".into(),
+                rotation_hz: rate,
+                phase0_deg: phase0,
+            };
+            let plan = Plan::new(&gyro, 100.0, 2000, Quantity::Angle).unwrap();
+            let table = PhaseTable::new(&plan);
+            let mut rotation = Rotation::default();
+            let mut compared = 0;
+            for rev in plan.revolutions() {
+                let w = table.weight_sums(&rev, rotation.of(&table, &rev));
+                let (mut cc, mut ss, mut cs) = (0.0, 0.0, 0.0);
+                for i in rev.start..rev.end {
+                    let (s, c) = plan.phase_rad(&rev, i).sin_cos();
+                    cc += c * c;
+                    ss += s * s;
+                    cs += c * s;
+                }
+                assert_eq!(w.count as usize, rev.end - rev.start);
+                assert!((w.cos2 - cc).abs() < 1e-10, "{} vs {cc}", w.cos2);
+                assert!((w.sin2 - ss).abs() < 1e-10);
+                assert!((w.cos_sin - cs).abs() < 1e-10);
+                compared += 1;
+            }
+            assert!(
+                compared > 5,
+                "rate {rate}: only {compared} revolutions compared"
+            );
+        }
+    }
+}
