@@ -8,3 +8,4 @@ mod bad_input;
 mod batch;
 mod import;
 mod parser_props;
+mod quiet;
