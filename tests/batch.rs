@@ -20,6 +20,7 @@ sensor = "nav-fog"
 sample_rate_hz = 100.0
 duration_s = {duration_s}
 seed = {seed}
+physics = "patent-eq1"
 [site]
 latitude_deg = 36.0
 azimuth_deg = 0.0

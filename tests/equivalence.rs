@@ -18,6 +18,7 @@ sample_rate_hz = 100.0
 duration_s = {duration}
 seed = 3
 {encoding}
+physics = "patent-eq1"
 [site]
 latitude_deg = 36.0
 azimuth_deg = 20.0

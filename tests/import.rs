@@ -34,6 +34,7 @@ dtype = "{dtype}"
 unit = "deg"
 wrap = true
 seed = 11
+physics = "patent-eq1"
 [site]
 latitude_deg = 36.0
 azimuth_deg = 20.0

@@ -13,6 +13,7 @@ sensor = "nav-fog"
 sample_rate_hz = 100.0
 duration_s = 60.0
 dtype = "f4"
+physics = "patent-eq1"
 [site]
 latitude_deg = 36.0
 azimuth_deg = 0.0

@@ -12,13 +12,25 @@
 //! dtype = "f8"                 # f4 | f8 | i4 | i2 (integers only with unit = "counts")
 //! layout = "gyro-major"        # or sample-major
 //! wrap = false                 # default: the sensor's (angle only)
+//! physics = "rigid-body"       # rigid-body (default) | patent-eq1
 //!
 //! [site]                       # always simulated; defaults: 36°, 0°, written
 //! latitude_deg = 36.0
 //! azimuth_deg = 0.0
 //! write_site = true            # put [site] into the manifest
 //!
-//! [tilt]                       # deflection of the spin axis
+//! [base]                       # rigid-body only: the base's motion, all parts add
+//! tilt_x_urad = 40.0           # static attitude about x, z
+//! tilt_z_urad = -25.0
+//! rate_x_deg_h = 0.2063        # constant rates
+//! rate_z_deg_h = 0.0
+//! rock_x_urad = 30.0           # angle += rock_x_urad·sin(2π·rock_x_hz·t + rock_x_phase_deg)
+//! rock_x_hz = 0.0625
+//! rock_x_phase_deg = 0.0
+//! rock_z_urad = 0.0            # same about z
+//! trajectory = "base.csv"      # time_s,angle_x_urad,angle_z_urad; relative to this file
+//!
+//! [tilt]                       # patent-eq1 only: the eq-1 deflection of the spin axis
 //! x_urad = 40.0
 //! z_urad = -25.0
 //! wobble_urad = 30.0
@@ -45,6 +57,13 @@
 //! the file replace the scenario's, the tables `[site]`, `[tilt]` and
 //! `[error_model]` are merged key by key, and `[[gyro]]` / `[[pair]]` lists
 //! given in the file replace the scenario's lists whole.
+//!
+//! `[tilt]` and `[base]` belong to one model each, and each model refuses the
+//! other's table rather than reinterpret it: under rigid-body a gyro does not
+//! sense a static deflection of its spin axis (METHOD §9), so a non-zero
+//! `[tilt]` is an error that points to `physics = "patent-eq1"` and to
+//! `[base]`; under patent-eq1 a non-zero `[base]` is an error. The
+//! `patent-example` scenario is the patent's model (`physics = "patent-eq1"`).
 
 use std::path::{Path, PathBuf};
 
@@ -140,6 +159,73 @@ impl Default for TiltConfig {
             wobble_revolutions: 8.0,
             wobble_phase_deg: 0.0,
         }
+    }
+}
+
+/// The physics model of the simulated gyro (top-level `physics`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Physics {
+    /// What a rate-integrating gyro on a rigid rig records (METHOD §9): the
+    /// integral of ω·p, ω = Earth rate + the base's angular velocity + the
+    /// turntable's spin, with the body attitude B(t)·R_y(φ)·misalignment.
+    /// A static deflection of the spin axis is invisible; base motion comes
+    /// from `[base]`. The default.
+    #[default]
+    #[serde(rename = "rigid-body")]
+    RigidBody,
+    /// The patent's model (METHOD §3): the deflection `[tilt]` added to the
+    /// output as asin(Θ·p(t)) (eq 1), plus the Earth rate integrated through
+    /// the unmoved frame. Bit for bit the simulator before the two models.
+    #[serde(rename = "patent-eq1")]
+    PatentEq1,
+}
+
+impl Physics {
+    /// The name used in the configuration.
+    pub fn name(self) -> &'static str {
+        match self {
+            Physics::RigidBody => "rigid-body",
+            Physics::PatentEq1 => "patent-eq1",
+        }
+    }
+}
+
+/// `[base]`: the motion of the turntable's base under `physics = "rigid-body"`.
+/// The angles about x and z add up (see [`super::base`]): static tilt, a
+/// constant rate, a sinusoidal rocking per axis, and a scripted trajectory.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BaseConfig {
+    /// Static tilt about x, µrad.
+    pub tilt_x_urad: f64,
+    /// Static tilt about z, µrad.
+    pub tilt_z_urad: f64,
+    /// Constant rate about x, °/h.
+    pub rate_x_deg_h: f64,
+    /// Constant rate about z, °/h.
+    pub rate_z_deg_h: f64,
+    /// Rocking about x: angle += rock_x_urad·sin(2π·rock_x_hz·t + rock_x_phase_deg), µrad.
+    pub rock_x_urad: f64,
+    /// Rocking frequency about x, Hz.
+    pub rock_x_hz: f64,
+    /// Rocking phase about x, degrees.
+    pub rock_x_phase_deg: f64,
+    /// Rocking about z, µrad.
+    pub rock_z_urad: f64,
+    /// Rocking frequency about z, Hz.
+    pub rock_z_hz: f64,
+    /// Rocking phase about z, degrees.
+    pub rock_z_phase_deg: f64,
+    /// A CSV file of `time_s, angle_x_urad, angle_z_urad` (path relative to
+    /// the configuration file), interpolated and added to the rest.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub trajectory: Option<PathBuf>,
+}
+
+impl BaseConfig {
+    /// Whether any motion or tilt is configured.
+    pub fn is_set(&self) -> bool {
+        *self != BaseConfig::default()
     }
 }
 
@@ -326,12 +412,18 @@ pub struct SimConfig {
     /// Wrap angle output to ±180°; default the sensor's (angle output only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub wrap: Option<bool>,
+    /// The physics model (default rigid-body).
+    #[serde(default)]
+    pub physics: Physics,
     /// The site.
     #[serde(default)]
     pub site: SiteConfig,
-    /// The spin-axis deflection.
+    /// The spin-axis deflection of the patent's eq 1 (`physics = "patent-eq1"` only).
     #[serde(default)]
     pub tilt: TiltConfig,
+    /// The base's motion (`physics = "rigid-body"` only).
+    #[serde(default)]
+    pub base: BaseConfig,
     /// Overrides of the sensor preset for every gyro.
     #[serde(default)]
     pub error_model: ErrorModel,
@@ -382,7 +474,7 @@ impl SimConfig {
                 for (key, value) in table {
                     match (merged.get_mut(&key), value) {
                         (Some(toml::Value::Table(dst)), toml::Value::Table(src))
-                            if matches!(key.as_str(), "site" | "tilt" | "error_model") =>
+                            if matches!(key.as_str(), "site" | "tilt" | "base" | "error_model") =>
                         {
                             dst.extend(src);
                         }
@@ -413,7 +505,8 @@ impl SimConfig {
 
     /// A built-in scenario.
     ///
-    /// `patent-example`: the patent's example 1 (METHOD §8). TA4265 FOG at
+    /// `patent-example`: the patent's example 1 (METHOD §8) under the
+    /// patent's own model (`physics = "patent-eq1"`). TA4265 FOG at
     /// 100 Hz; λ = 36°, α = 0 (site written); a forward/reverse pair
     /// (`f2.00`/`r2.00` … `f0.05`/`r0.05`) at each of 2, 1, 0.5, 0.2, 0.1
     /// and 0.05 rotations/s; static tilt x = 40 µrad, z = −25 µrad plus a
@@ -459,6 +552,7 @@ impl SimConfig {
                     dtype: SampleDtype::F4,
                     layout: Layout::GyroMajor,
                     wrap: Some(true),
+                    physics: Physics::PatentEq1,
                     site: SiteConfig {
                         latitude_deg: 36.0,
                         azimuth_deg: 0.0,
@@ -471,6 +565,7 @@ impl SimConfig {
                         wobble_revolutions: 8.0,
                         wobble_phase_deg: 0.0,
                     },
+                    base: BaseConfig::default(),
                     error_model: ErrorModel::default(),
                     gyro,
                     pair,
@@ -564,6 +659,91 @@ impl SimConfig {
             path: self.origin(),
             reason,
         }
+    }
+
+    /// The `physics` model against `[tilt]` and `[base]`: no silent
+    /// reinterpretation of either table under the other model.
+    fn check_physics(&self) -> std::result::Result<(), String> {
+        let t = &self.tilt;
+        let b = &self.base;
+        match self.physics {
+            Physics::RigidBody => {
+                if t.x_urad != 0.0 || t.z_urad != 0.0 || t.wobble_urad != 0.0 {
+                    return Err(
+                        "`[tilt]` is the patent's eq-1 deflection, added to the output as asin(Θ·p(t)); \
+                         under `physics = \"rigid-body\"` (the default) a gyro senses no static deflection \
+                         of its spin axis, only the frame's angular velocity (METHOD §9). Either set \
+                         `physics = \"patent-eq1\"` to simulate eq 1, or describe the base's motion in \
+                         `[base]` (tilt_x_urad, tilt_z_urad, rate_x_deg_h, rate_z_deg_h, rock_x_urad, \
+                         rock_x_hz, rock_x_phase_deg, …, trajectory) and set `[tilt]` x_urad, z_urad and \
+                         wobble_urad to 0"
+                            .into(),
+                    );
+                }
+            }
+            Physics::PatentEq1 => {
+                if b.is_set() {
+                    return Err(
+                        "`[base]` describes a moving base for `physics = \"rigid-body\"`; the patent's \
+                         eq 1 (`physics = \"patent-eq1\"`) has no base motion: use `[tilt]` there, or \
+                         switch to `physics = \"rigid-body\"`"
+                            .into(),
+                    );
+                }
+                return Ok(());
+            }
+        }
+        for (key, v) in [
+            ("tilt_x_urad", b.tilt_x_urad),
+            ("tilt_z_urad", b.tilt_z_urad),
+            ("rate_x_deg_h", b.rate_x_deg_h),
+            ("rate_z_deg_h", b.rate_z_deg_h),
+            ("rock_x_urad", b.rock_x_urad),
+            ("rock_x_hz", b.rock_x_hz),
+            ("rock_x_phase_deg", b.rock_x_phase_deg),
+            ("rock_z_urad", b.rock_z_urad),
+            ("rock_z_hz", b.rock_z_hz),
+            ("rock_z_phase_deg", b.rock_z_phase_deg),
+        ] {
+            if !v.is_finite() {
+                return Err(format!("`base.{key}` must be a finite number, got {v}"));
+            }
+        }
+        for (key, v) in [("rock_x_hz", b.rock_x_hz), ("rock_z_hz", b.rock_z_hz)] {
+            if v < 0.0 {
+                return Err(format!(
+                    "`base.{key}` must be a frequency ≥ 0 Hz, got {v} (use the phase for the sign)"
+                ));
+            }
+        }
+        // Small angles: the composition is exact, but the method and the
+        // outputs are about small rotations of the frame.
+        let deg_h_urad = std::f64::consts::PI / 180.0 / 3600.0 * 1e6;
+        for (axis, tilt, rate, rock) in [
+            ("x", b.tilt_x_urad, b.rate_x_deg_h, b.rock_x_urad),
+            ("z", b.tilt_z_urad, b.rate_z_deg_h, b.rock_z_urad),
+        ] {
+            let reach = tilt.abs() + rock.abs() + rate.abs() * deg_h_urad * self.duration_s;
+            if reach > 1e5 {
+                return Err(format!(
+                    "`base.tilt_{axis}_urad`, `base.rock_{axis}_urad` and `base.rate_{axis}_deg_h` × `duration_s` \
+                     reach {reach:.0} µrad about {axis}, more than 100000 µrad (0.1 rad); base motions are small angles"
+                ));
+            }
+        }
+        if let Some(p) = &b.trajectory {
+            let path = super::base::trajectory_path(p, self.source.as_deref());
+            let tr = super::base::Trajectory::load(&path).map_err(|e| e.to_string())?;
+            let (first, last) = (tr.time_s[0], tr.time_s[tr.time_s.len() - 1]);
+            if first > 0.0 || last < self.duration_s {
+                return Err(format!(
+                    "`base.trajectory` ({}) covers {first} … {last} s, but the recording needs 0 … {} s (`duration_s`)",
+                    path.display(),
+                    self.duration_s
+                ));
+            }
+        }
+        Ok(())
     }
 
     /// Checks the whole configuration; errors name the file and the key.
@@ -660,6 +840,9 @@ impl SimConfig {
                 "`tilt.wobble_revolutions` must be a positive number of revolutions, got {}",
                 t.wobble_revolutions
             ));
+        }
+        if let Err(reason) = self.check_physics() {
+            return bad(reason);
         }
         if self.gyro.is_empty() {
             return bad("the configuration lists no `[[gyro]]`".into());

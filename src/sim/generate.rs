@@ -107,6 +107,10 @@ pub struct Channel {
 ///
 /// θp(t) = θ0 + deflection term + ∫0^t ω_body·p dτ (Earth, misalignment,
 /// speed jitter; Gauss–Legendre per interval) + ∫0^t bias dτ + ARW walk.
+/// Under rigid-body physics (`model.base` is `Some`) there is no deflection
+/// term and ω_body = Bᵀ·Ωe + ω_base + ωr·(1 + ε)·ŷ in base-frame components,
+/// evaluated at every Gauss–Legendre node (the folded rule when the base is
+/// static and the speed exact).
 /// The drift and the speed error are taken piecewise linear between grid
 /// points, so the trapezoid rule integrates the drift exactly and the phase
 /// (φ' = ωr·(1 + ε)) is a quadratic within an interval. The rate output adds
@@ -179,15 +183,34 @@ pub fn generate(
 
     // ∫ ω_body·p over [t_k, t_{k+1}].
     let quad = IntervalQuadrature::new(model.omega_r, dt, model.psi);
-    let interval = |k: usize| match &eps {
-        None => quad.integral(model.body_rate(1.0), phase[k]),
-        Some(e) => {
+    // Rigid-body physics on a static base: the frame's rate is constant, so
+    // the folded rule applies (B = I gives exactly the patent-eq1 Earth term).
+    let static_frame_rate = model.base.as_deref().filter(|b| b.is_static()).map(|b| {
+        let w = b.frame_rate(0.0, model.earth);
+        [w[0], w[1] + model.omega_r, w[2]]
+    });
+    let interval = |k: usize| match (&model.base, &eps) {
+        (None, None) => quad.integral(model.body_rate(1.0), phase[k]),
+        (None, Some(e)) => {
             let (e0, de) = (e[k], e[k + 1] - e[k]);
             model.interval_by_nodes(dt, |s| {
                 let phi = phase[k] + model.omega_r * (s + e0 * s + de * s * s / (2.0 * dt));
                 (phi, 1.0 + e0 + de * s / dt)
             })
         }
+        (Some(base), _) => match (static_frame_rate, &eps) {
+            (Some(w), None) => quad.integral(w, phase[k]),
+            (_, None) => model.rigid_interval_by_nodes(base, time(k), dt, |s| {
+                (phase[k] + model.omega_r * s, 1.0)
+            }),
+            (_, Some(e)) => {
+                let (e0, de) = (e[k], e[k + 1] - e[k]);
+                model.rigid_interval_by_nodes(base, time(k), dt, |s| {
+                    let phi = phase[k] + model.omega_r * (s + e0 * s + de * s * s / (2.0 * dt));
+                    (phi, 1.0 + e0 + de * s / dt)
+                })
+            }
+        },
     };
 
     // Running integrals from t = 0 (grid point 1); point 0 is one step back.
@@ -197,12 +220,13 @@ pub fn generate(
     let mut walk = CompensatedSum::new(0.0);
     let value = |k: usize, kin: f64, drift_int: f64, walk: f64| {
         let t = time(k);
-        model.theta0
-            + model.deflection_term(t, phase[k])
-            + kin
-            + model.bias_angle(t)
-            + drift_int
-            + walk
+        // Rigid-body physics: no deflection term (METHOD §9).
+        let deflection = if model.base.is_some() {
+            0.0
+        } else {
+            model.deflection_term(t, phase[k])
+        };
+        model.theta0 + deflection + kin + model.bias_angle(t) + drift_int + walk
     };
     theta[0] = value(
         0,
@@ -223,11 +247,14 @@ pub fn generate(
             .map(|k| {
                 let t = time(k);
                 let factor = 1.0 + eps_at(k);
-                model.deflection_term_rate(t, phase[k], model.omega_r * factor)
-                    + model.sensed_rate(phase[k], factor)
-                    + model.bias_rate(t)
-                    + drift_at(k)
-                    + inc_at(k) / dt
+                let kinematic = match &model.base {
+                    None => {
+                        model.deflection_term_rate(t, phase[k], model.omega_r * factor)
+                            + model.sensed_rate(phase[k], factor)
+                    }
+                    Some(base) => model.rigid_sensed_rate(base, t, phase[k], factor),
+                };
+                kinematic + model.bias_rate(t) + drift_at(k) + inc_at(k) / dt
             })
             .collect()
     });

@@ -1,7 +1,26 @@
 //! The simulator: the patent's apparatus (claim 3) in software (DESIGN §5).
 //!
-//! A turntable spins each gyro at a constant signed rate about the spin axis
-//! y; per channel, at t_i = i/fs,
+//! Two physics models ([`Physics`], the configuration's `physics` key):
+//!
+//! - **rigid-body** (the default): what a rate-integrating gyro on a rigid
+//!   rig records (METHOD §9). Body attitude = B(t)·R_y(φ(t))·misalignment,
+//!   B(t) the base's attitude ([`base`], from `[base]`); per channel
+//!
+//!   ```text
+//!   θp(t) = θ0 + ∫0^t (Bᵀ·Ωe + ω_base + ωr(1 + ε)·ŷ)·R_y(φ)·p0 dτ     (base-frame components)
+//!              + ∫0^t bias(τ) dτ + angle random walk
+//!   ```
+//!
+//!   integrated per sample interval by 5-point Gauss–Legendre with the base
+//!   motion evaluated at every node. A static deflection of the spin axis
+//!   produces no signal; `[tilt]` is refused. The truth carries, per
+//!   revolution, the base's rate and orientation in the outputs' terms
+//!   ([`truth`]).
+//! - **patent-eq1**: the patent's model, below, bit for bit the simulator
+//!   before the two models existed; `[base]` is refused.
+//!
+//! Under patent-eq1 a turntable spins each gyro at a constant signed rate
+//! about the spin axis y; per channel, at t_i = i/fs,
 //!
 //! ```text
 //! θp(t) = θ0 + asin(sin θz(t)·cos φ(t) + sin θx(t)·sin φ(t))      deflection (eq 1)
@@ -15,6 +34,7 @@
 //! the array and the [`Truth`]; [`Simulated::write`] stores them as exactly
 //! what `spinoff process` reads.
 
+pub mod base;
 pub mod config;
 pub mod encode;
 pub mod generate;
@@ -31,12 +51,14 @@ use std::path::{Path, PathBuf};
 
 use rayon::prelude::*;
 
+pub use base::{BaseMotion, Trajectory};
 pub use config::{
-    ErrorModel, GyroConfig, SCENARIO_NAMES, SampleDtype, SimConfig, SiteConfig, TiltConfig,
+    BaseConfig, ErrorModel, GyroConfig, Physics, SCENARIO_NAMES, SampleDtype, SimConfig,
+    SiteConfig, TiltConfig,
 };
 pub use physics::{EARTH_RATE_RAD_S, GyroModel};
 pub use sensor::{SENSOR_NAMES, SensorParams};
-pub use truth::{GyroTruth, Truth};
+pub use truth::{GyroTruth, RevolutionTruth, Truth};
 
 use crate::error::{Error, Result};
 use crate::manifest::{Layout, Manifest, Quantity};
@@ -182,6 +204,13 @@ pub fn gyro_models(cfg: &SimConfig) -> Result<Vec<(GyroModel, NoiseParams)>> {
         cfg.site.azimuth_deg.to_radians(),
     );
     let t = &cfg.tilt;
+    let base = match cfg.physics {
+        Physics::PatentEq1 => None,
+        Physics::RigidBody => Some(std::sync::Arc::new(BaseMotion::from_config(
+            &cfg.base,
+            cfg.source.as_deref(),
+        )?)),
+    };
     (0..cfg.gyro.len())
         .map(|i| {
             let g = &cfg.gyro[i];
@@ -203,6 +232,7 @@ pub fn gyro_models(cfg: &SimConfig) -> Result<Vec<(GyroModel, NoiseParams)>> {
                 fluct_phase,
                 psi: p.misalignment_deg.to_radians(),
                 earth,
+                base: base.clone(),
             };
             Ok((model, NoiseParams::from_params(&p)))
         })
@@ -288,12 +318,28 @@ fn run<T: Element>(
 }
 
 fn make_truth(cfg: &SimConfig, models: &[(GyroModel, NoiseParams)]) -> Result<Truth> {
+    let fs = cfg.fs()?;
+    let n = cfg.samples()?;
     let gyros = models
         .iter()
         .enumerate()
         .map(|(i, (m, _))| {
             let g = &cfg.gyro[i];
             let p = cfg.gyro_params(i)?;
+            let entry = crate::manifest::GyroEntry {
+                name: g.name.clone(),
+                rotation_hz: g.rotation_hz,
+                phase0_deg: g.phase0_deg,
+            };
+            // Too short a channel for a plan has no revolutions to describe.
+            let revolutions = match (&m.base, crate::plan::Plan::new(&entry, fs, n, cfg.quantity)) {
+                (Some(base), Ok(plan)) => plan
+                    .revolutions
+                    .iter()
+                    .map(|rev| truth::revolution_truth(base, m.earth, m.omega_r, fs, &rev))
+                    .collect(),
+                _ => Vec::new(),
+            };
             let co_rotating = m.bias - (m.omega_r + m.earth[1]) * m.psi.sin();
             Ok(GyroTruth {
                 name: g.name.clone(),
@@ -319,6 +365,7 @@ fn make_truth(cfg: &SimConfig, models: &[(GyroModel, NoiseParams)]) -> Result<Tr
                 omega_x_rad_s: m.earth[0],
                 omega_y_rad_s: m.earth[1],
                 omega_z_rad_s: m.earth[2],
+                revolutions,
             })
         })
         .collect::<Result<_>>()?;
@@ -328,6 +375,8 @@ fn make_truth(cfg: &SimConfig, models: &[(GyroModel, NoiseParams)]) -> Result<Tr
         sample_rate_hz: cfg.fs()?,
         latitude_deg: cfg.site.latitude_deg,
         azimuth_deg: cfg.site.azimuth_deg,
+        physics: cfg.physics,
+        base: cfg.base.clone(),
         gyros,
     })
 }

@@ -12,6 +12,9 @@
 //! right-handed rotation about +y (R_y(φ)·ẑ = (sin φ, 0, cos φ)).
 
 use std::f64::consts::{PI, TAU};
+use std::sync::Arc;
+
+use super::base::BaseMotion;
 
 /// Earth's rotation rate, rad/s (sidereal).
 pub const EARTH_RATE_RAD_S: f64 = 7.2921150e-5;
@@ -172,6 +175,9 @@ pub struct GyroModel {
     pub psi: f64,
     /// The Earth-rate vector in the fixed frame, rad/s.
     pub earth: Vec3,
+    /// `Some` under `physics = "rigid-body"`: the base's motion, and the
+    /// deflection fields above are zero. `None`: the patent's eq 1.
+    pub base: Option<Arc<BaseMotion>>,
 }
 
 impl GyroModel {
@@ -246,9 +252,42 @@ impl GyroModel {
         let mut acc = CompensatedSum::new(0.0);
         for k in 0..m {
             let a = k as f64 * h;
-            acc.add(self.interval_by_nodes(h, |s| (self.phase(a + s), 1.0)));
+            let part = match &self.base {
+                None => self.interval_by_nodes(h, |s| (self.phase(a + s), 1.0)),
+                Some(base) => {
+                    self.rigid_interval_by_nodes(base, a, h, |s| (self.phase(a + s), 1.0))
+                }
+            };
+            acc.add(part);
         }
         acc.value()
+    }
+
+    /// The rate a rigid-body gyro senses at time `t` and phase `phi`:
+    /// (Bᵀ·Ωe + ω_base + ωr·(1 + ε)·ŷ)·R_y(φ)·p0 in base-frame components
+    /// (the spin axis is the base frame's ŷ), with `speed_factor` = 1 + ε.
+    pub fn rigid_sensed_rate(&self, base: &BaseMotion, t: f64, phi: f64, speed_factor: f64) -> f64 {
+        let w = base.frame_rate(t, self.earth);
+        let w = [w[0], w[1] + self.omega_r * speed_factor, w[2]];
+        dot(w, sensing_axis(phi, self.psi))
+    }
+
+    /// ∫ over [a, a + h] of the rigid-body sensed rate, 5-point
+    /// Gauss–Legendre, with `at(s)` the phase and speed factor at offset s.
+    pub fn rigid_interval_by_nodes(
+        &self,
+        base: &BaseMotion,
+        a: f64,
+        h: f64,
+        at: impl Fn(f64) -> (f64, f64),
+    ) -> f64 {
+        let mut sum = 0.0;
+        for (x, w) in GL5_NODES.iter().zip(GL5_WEIGHTS) {
+            let s = 0.5 * h * (x + 1.0);
+            let (phi, factor) = at(s);
+            sum += w * self.rigid_sensed_rate(base, a + s, phi, factor);
+        }
+        0.5 * h * sum
     }
 
     /// ∫ over one interval of length h of ω_body·p(φ), where `at(s)` gives the
@@ -264,8 +303,12 @@ impl GyroModel {
     }
 
     /// The exact noise-free angle θp(t): θ0 + deflection term + kinematic
-    /// (Earth and misalignment) term + integrated deterministic rate offset.
+    /// (Earth and misalignment) term + integrated deterministic rate offset;
+    /// under rigid-body physics, θ0 + ∫ ω·p + integrated rate offset.
     pub fn angle(&self, t: f64) -> f64 {
+        if self.base.is_some() {
+            return self.theta0 + self.kinematic_angle(t) + self.bias_angle(t);
+        }
         self.theta0
             + self.deflection_term(t, self.phase(t))
             + self.kinematic_angle(t)
@@ -275,6 +318,9 @@ impl GyroModel {
     /// The exact noise-free rate dθp/dt at t.
     pub fn rate(&self, t: f64) -> f64 {
         let phi = self.phase(t);
+        if let Some(base) = &self.base {
+            return self.rigid_sensed_rate(base, t, phi, 1.0) + self.bias_rate(t);
+        }
         self.deflection_term_rate(t, phi, self.omega_r)
             + self.sensed_rate(phi, 1.0)
             + self.bias_rate(t)
@@ -370,6 +416,7 @@ mod tests {
             fluct_phase: 0.0,
             psi: 0.02,
             earth: earth_rate_fixed(0.6, 0.5),
+            base: None,
         };
         let h = 0.01;
         let quad = IntervalQuadrature::new(g.omega_r, h, g.psi);

@@ -6,6 +6,7 @@ use std::path::Path;
 
 use super::encode::Encoder;
 use super::generate::{self, DEG_H, DEG_RTH};
+use super::physics;
 use super::*;
 use crate::manifest::Unit;
 
@@ -132,7 +133,7 @@ fn deflection_matches_truth_at_the_equator() {
         -0.5,
         33.0,
         40.0,
-        "[site]\nlatitude_deg = 0.0\n[tilt]\nx_urad = 40.0\nz_urad = -25.0\nwobble_urad = 30.0\nwobble_phase_deg = 70.0",
+        "physics = \"patent-eq1\"\n[site]\nlatitude_deg = 0.0\n[tilt]\nx_urad = 40.0\nz_urad = -25.0\nwobble_urad = 30.0\nwobble_phase_deg = 70.0",
     );
     let sim = simulate(&cfg).unwrap();
     let g = &sim.truth.gyros[0];
@@ -158,7 +159,7 @@ fn ideal_data_equals_the_noise_free_model() {
     // rounding (2000·ε·1e-3 ≈ 4e-16) with margin.
     // (A fluctuation's phase is drawn from the seed, so it joins only after
     // the seed comparison.)
-    let extra = "[tilt]\nx_urad = 40.0\nz_urad = -25.0\nwobble_urad = 30.0\n\
+    let extra = "physics = \"patent-eq1\"\n[tilt]\nx_urad = 40.0\nz_urad = -25.0\nwobble_urad = 30.0\n\
                  [error_model]\nrate_offset_deg_h = 3.0\nmisalignment_deg = 0.2";
     let mut cfg = ideal_one(0.5, 10.0, 20.0, extra);
     let a = simulate(&cfg).unwrap();
@@ -300,7 +301,7 @@ fn rate_integrated_by_trapezoid_approximates_angle() {
     let bound = |extra: f64| duration * dt * dt / 12.0 * (curvature + extra);
 
     let ideal = format!(
-        "sensor = \"ideal\"\nduration_s = {duration}\n[error_model]\nrate_offset_deg_h = 5.0\nmisalignment_deg = 0.5\n\
+        "sensor = \"ideal\"\nphysics = \"patent-eq1\"\nduration_s = {duration}\n[error_model]\nrate_offset_deg_h = 5.0\nmisalignment_deg = 0.5\n\
          {tilt}[[gyro]]\nname = \"g\"\nrotation_hz = 2.0\n"
     );
     let (err, _) = trapezoid_error(&ideal);
@@ -654,4 +655,319 @@ fn write_produces_a_readable_recording() {
         .filter(|e| e.file_name().to_string_lossy().ends_with(".tmp"))
         .collect();
     assert!(leftovers.is_empty(), "{leftovers:?}");
+}
+
+/// FNV-1a (64 bit) of the array's little-endian bytes and of `truth.json`'s
+/// per-gyro numbers that existed before the physics models.
+fn fnv1a(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3)
+    })
+}
+
+/// Configurations whose output under the patent's eq 1 is pinned bit for bit.
+fn eq1_golden_configs() -> Vec<(&'static str, SimConfig)> {
+    let noisy = "sensor = \"ta4265\"\nduration_s = 12.0\nseed = 11\nquantity = \"QTY\"\nPHYS\n\
+                 [site]\nlatitude_deg = 47.0\nazimuth_deg = 123.0\n\
+                 [tilt]\nx_urad = 40.0\nz_urad = -25.0\nwobble_urad = 30.0\nwobble_phase_deg = 20.0\n\
+                 [error_model]\nmisalignment_deg = 0.3\nspeed_jitter_ppm = 50.0\n\
+                 [[gyro]]\nname = \"f\"\nrotation_hz = 1.0\nphase0_deg = 10.0\n\
+                 [[gyro]]\nname = \"r\"\nrotation_hz = -1.0\nphase0_deg = 55.0\n\
+                 [[pair]]\nforward = \"f\"\nreverse = \"r\"\n";
+    let mut out = Vec::new();
+    let mut preset = SimConfig::preset("patent-example").unwrap();
+    preset.duration_s = 40.0;
+    out.push(("patent-example 40 s", preset));
+    for q in ["angle", "rate"] {
+        let text = noisy
+            .replace("QTY", q)
+            .replace("PHYS", "physics = \"patent-eq1\"");
+        out.push((
+            if q == "angle" {
+                "ta4265 angle"
+            } else {
+                "ta4265 rate"
+            },
+            parse(&text),
+        ));
+    }
+    out
+}
+
+#[test]
+fn patent_eq1_reproduces_the_simulator_before_the_two_models_bit_for_bit() {
+    // The hashes were taken from the simulator at commit 02620a3 (before
+    // `physics` existed), with the same configurations minus the `physics`
+    // key: the patent-eq1 path is that code, untouched.
+    let want = [
+        ("patent-example 40 s", 0x3d30_3910_98c7_95d7u64),
+        ("ta4265 angle", 0xb6e4_0a18_8c74_c61b),
+        ("ta4265 rate", 0xb5d6_2009_b66e_22a2),
+    ];
+    for ((name, cfg), (want_name, want_hash)) in eq1_golden_configs().into_iter().zip(want) {
+        assert_eq!(name, want_name);
+        assert_eq!(cfg.physics, Physics::PatentEq1, "{name}");
+        let sim = simulate(&cfg).unwrap();
+        assert_eq!(
+            fnv1a(&sim.data.le_bytes()),
+            want_hash,
+            "{name}: patent-eq1 output changed"
+        );
+        assert!(sim.truth.gyros.iter().all(|g| g.revolutions.is_empty()));
+    }
+}
+
+#[test]
+fn rigid_body_on_an_unmoved_base_equals_eq1_without_a_deflection() {
+    // B = I: the frame sees exactly the fixed-frame Earth rate, so with no
+    // deflection both models integrate the same numbers in the same order
+    // (angle and rate output, with speed jitter, misalignment, noise).
+    for q in ["angle", "rate"] {
+        let text = format!(
+            "sensor = \"ta4265\"\nduration_s = 6.0\nseed = 5\nquantity = \"{q}\"\n\
+             [error_model]\nmisalignment_deg = 0.3\nspeed_jitter_ppm = 50.0\n\
+             [[gyro]]\nname = \"f\"\nrotation_hz = 1.0\nphase0_deg = 10.0\n\
+             [[gyro]]\nname = \"r\"\nrotation_hz = -0.5\nphase0_deg = 55.0\n"
+        );
+        let rigid = simulate(&parse(&text)).unwrap();
+        let eq1 = simulate(&parse(&format!("physics = \"patent-eq1\"\n{text}"))).unwrap();
+        assert_eq!(rigid.truth.physics, Physics::RigidBody);
+        assert!(
+            rigid.data == eq1.data,
+            "{q}: the models differ on an unmoved base"
+        );
+        // Without jitter, the static-base fast path (folded rule) too.
+        let plain = text.replace("speed_jitter_ppm = 50.0", "speed_jitter_ppm = 0.0");
+        let rigid = simulate(&parse(&plain)).unwrap();
+        let eq1 = simulate(&parse(&format!("physics = \"patent-eq1\"\n{plain}"))).unwrap();
+        assert!(rigid.data == eq1.data, "{q}: fast path differs");
+    }
+}
+
+#[test]
+fn base_angular_velocity_is_the_derivative_of_the_attitude() {
+    // [ω_base]× = Bᵀ·Ḃ (base-frame components); Ḃ by a central difference
+    // of step 1e-4 s: error ≈ ε/1e-4 + |B‴|·1e-8/6 ≈ 2e-12 + ~1e-10 rad/s
+    // (the trajectory's piecewise-quadratic rate has |B‴| up to ~1e-2),
+    // against rates of ~1e-4 rad/s, with angles up to 0.05 rad so that the
+    // cross terms (cos c, sin c) matter. Points away from the knots.
+    let base = BaseMotion {
+        tilt_rad: [0.03, -0.02],
+        rate_rad_s: [1e-4, -2e-4],
+        rock_rad: [0.01, 0.02],
+        rock_omega_rad_s: [0.7, 1.9],
+        rock_phase_rad: [0.3, -1.0],
+        trajectory: Some(Trajectory::new(
+            vec![0.0, 1.0, 2.5, 4.0],
+            vec![0.0, 1e-3, -2e-3, 0.0],
+            vec![0.0, -1e-3, 3e-3, 1e-3],
+        )),
+    };
+    for t in [0.1, 0.77, 1.6, 3.3, 5.0] {
+        let e = 1e-4;
+        let (bp, bm, b) = (base.attitude(t + e), base.attitude(t - e), base.attitude(t));
+        let mut w = [[0.0; 3]; 3]; // Bᵀ·Ḃ
+        for i in 0..3 {
+            for j in 0..3 {
+                w[i][j] = (0..3)
+                    .map(|k| b[k][i] * (bp[k][j] - bm[k][j]) / (2.0 * e))
+                    .sum();
+            }
+        }
+        let want = [w[2][1], w[0][2], w[1][0]];
+        let got = base.base_rate(t);
+        for k in 0..3 {
+            assert!(
+                (got[k] - want[k]).abs() < 1e-9,
+                "t={t} component {k}: {} vs {}",
+                got[k],
+                want[k]
+            );
+            assert!(w[k][k].abs() < 1e-9, "not skew: {w:?}");
+        }
+        // B is a rotation.
+        for i in 0..3 {
+            for j in 0..3 {
+                let d: f64 = (0..3).map(|k| b[k][i] * b[k][j]).sum();
+                assert!((d - f64::from(u8::from(i == j))).abs() < 1e-15);
+            }
+        }
+    }
+}
+
+#[test]
+fn rigid_body_angles_match_their_closed_forms() {
+    // Static tilt: Ω_b = Bᵀ·Ωe constant, so θ = (Ω_b,z·(sin φ − sin φ0) −
+    // Ω_b,x·(cos φ − cos φ0))/ωr exactly. A constant rate v about x (no
+    // tilt): Ω_b = R_x(vt)ᵀ·Ωe + (v, 0, 0), whose z component
+    // cos(vt)·Ωz − sin(vt)·Ωy integrates against cos φ in closed form.
+    // Gauss–Legendre on 0.01 s steps is exact to ~1e-25 rad per step;
+    // rounding of the running sum of 2000 steps of ≤ 1e-6 rad and of the
+    // closed forms (terms ≤ 1e-3 rad for v/ωr): ≤ 1e-18 + 8ε·1e-3 ≈ 2e-18…1e-15.
+    let (lat, az) = (36f64.to_radians(), 30f64.to_radians());
+    let earth = physics::earth_rate_fixed(lat, az);
+    let (wr, phi0) = (TAU * 0.5, 20f64.to_radians());
+    let site = "[site]\nlatitude_deg = 36.0\nazimuth_deg = 30.0";
+    let tilted = ideal_one(
+        0.5,
+        20.0,
+        20.0,
+        &format!("{site}\n[base]\ntilt_x_urad = 400.0\ntilt_z_urad = -250.0"),
+    );
+    let sim = simulate(&tilted).unwrap();
+    let w = physics::mat_t_vec(&base::attitude(400e-6, -250e-6), earth);
+    for (i, &got) in f64_data(&sim).iter().enumerate() {
+        let phi = wr * (i as f64 / 100.0) + phi0;
+        let want = (w[2] * (phi.sin() - phi0.sin()) - w[0] * (phi.cos() - phi0.cos())) / wr;
+        assert!((got - want).abs() < 1e-15, "tilt i={i}: {got} vs {want}");
+    }
+    let v = 2e-4; // rad/s: 4 mrad in 20 s, so cos(vt) − 1 matters
+    let turning = ideal_one(
+        0.5,
+        20.0,
+        20.0,
+        &format!("{site}\n[base]\nrate_x_deg_h = {}", v / DEG_H),
+    );
+    let sim = simulate(&turning).unwrap();
+    // ∫0^t [(Ωx + v)·sin φ + (cos(vτ)·Ωz − sin(vτ)·Ωy)·cos φ] dτ.
+    let (ox, oy, oz) = (earth[0] + v, earth[1], earth[2]);
+    let prim = |t: f64| {
+        let phi = wr * t + phi0;
+        let x_part = -ox * phi.cos() / wr;
+        // cos(vt)·cos φ = ½[cos((ωr+v)t+φ0) + cos((ωr−v)t+φ0)],
+        // sin(vt)·cos φ = ½[sin((ωr+v)t+φ0) − sin((ωr−v)t+φ0)].
+        let (p, m) = (wr + v, wr - v);
+        let cz = 0.5 * ((p * t + phi0).sin() / p + (m * t + phi0).sin() / m);
+        let sz = 0.5 * (-(p * t + phi0).cos() / p + (m * t + phi0).cos() / m);
+        x_part + oz * cz - oy * sz
+    };
+    for (i, &got) in f64_data(&sim).iter().enumerate() {
+        let t = i as f64 / 100.0;
+        let want = prim(t) - prim(0.0);
+        assert!((got - want).abs() < 1e-15, "rate i={i}: {got} vs {want}");
+    }
+    // The model's own (finer) quadrature agrees.
+    let (m, _) = &gyro_models(&turning).unwrap()[0];
+    assert!((m.angle(13.37) - (prim(13.37) - prim(0.0))).abs() < 1e-15);
+}
+
+#[test]
+fn trajectory_file_is_read_relative_to_the_config_and_interpolated() {
+    let dir = tempfile::tempdir().unwrap();
+    // A straight line in the file equals a constant rate: the Hermite
+    // interpolant of a line is the line (its knot slopes are exact), so the
+    // data agree to the rounding of the angles (≤ 1e-15 rad here).
+    let v_urad_s = 3.0;
+    let rows: String = (0..=6)
+        .map(|k| {
+            let t = 2.0 * k as f64 - 1.0;
+            format!("{t},{},0\n", v_urad_s * t)
+        })
+        .collect();
+    std::fs::write(
+        dir.path().join("traj.csv"),
+        format!("# a slow turn about x\ntime_s,angle_x_urad,angle_z_urad\n{rows}"),
+    )
+    .unwrap();
+    let gyro = "[[gyro]]\nname = \"g\"\nrotation_hz = 1.0\n";
+    let cfg_path = dir.path().join("sim.toml");
+    let text =
+        format!("sensor = \"ideal\"\nduration_s = 10.0\n[base]\ntrajectory = \"traj.csv\"\n{gyro}");
+    std::fs::write(&cfg_path, &text).unwrap();
+    let from_file = simulate(&SimConfig::load(&cfg_path).unwrap()).unwrap();
+    let ramp = simulate(&parse(&format!(
+        "sensor = \"ideal\"\nduration_s = 10.0\n[base]\nrate_x_deg_h = {}\n{gyro}",
+        v_urad_s * 1e-6 / DEG_H
+    )))
+    .unwrap();
+    let worst = max_abs(
+        f64_data(&from_file)
+            .iter()
+            .zip(f64_data(&ramp))
+            .map(|(a, b)| a - b),
+    );
+    assert!(worst < 1e-15, "trajectory vs constant rate: {worst:e}");
+    assert!(!from_file.truth.gyros[0].revolutions.is_empty());
+
+    // Bad files: the configuration, the file and the line are named.
+    let cases = [
+        ("time_s,angle_x_urad,angle_z_urad\n0,1,2\n1,x,3\n", "line 3"),
+        ("0,1,2\n0,1,2\n", "line 2"),
+        ("0,1\n", "line 1"),
+        ("time,ax,az\n0,1,2\n", "line 1"),
+        ("# nothing\n", "at least two"),
+    ];
+    for (body, what) in cases {
+        std::fs::write(dir.path().join("traj.csv"), body).unwrap();
+        let err = SimConfig::load(&cfg_path).unwrap_err().to_string();
+        assert!(
+            err.contains("sim.toml") && err.contains("traj.csv") && err.contains(what),
+            "`{what}` not in: {err}"
+        );
+    }
+    // Too short a trajectory, and a missing file.
+    std::fs::write(dir.path().join("traj.csv"), "0,0,0\n5,1,1\n").unwrap();
+    let err = SimConfig::load(&cfg_path).unwrap_err().to_string();
+    assert!(
+        err.contains("covers") && err.contains("duration_s"),
+        "{err}"
+    );
+    std::fs::remove_file(dir.path().join("traj.csv")).unwrap();
+    let err = SimConfig::load(&cfg_path).unwrap_err().to_string();
+    assert!(err.contains("traj.csv"), "{err}");
+}
+
+#[test]
+fn the_models_refuse_each_others_tables() {
+    let gyro = "[[gyro]]\nname = \"g\"\nrotation_hz = 1.0\n";
+    let cases: Vec<(String, &[&str])> = vec![
+        (
+            format!("duration_s = 1.0\n[tilt]\nx_urad = 40.0\n{gyro}"),
+            &["[tilt]", "patent-eq1", "[base]"],
+        ),
+        (
+            format!(
+                "duration_s = 1.0\nphysics = \"patent-eq1\"\n[base]\nrate_x_deg_h = 1.0\n{gyro}"
+            ),
+            &["[base]", "rigid-body"],
+        ),
+        (
+            format!("duration_s = 1.0\nphysics = \"newton\"\n{gyro}"),
+            &["physics"],
+        ),
+        (
+            format!("duration_s = 1.0\n[base]\nrock_x_hz = -1.0\n{gyro}"),
+            &["base.rock_x_hz"],
+        ),
+        (
+            format!("duration_s = 1.0\n[base]\ntilt_z_urad = 2e5\n{gyro}"),
+            &["base.tilt_z_urad", "small angles"],
+        ),
+        (
+            format!("duration_s = 1.0\n[base]\nrate_x_deg_hr = 1.0\n{gyro}"),
+            &["rate_x_deg_hr"],
+        ),
+        (
+            "preset = \"patent-example\"\nphysics = \"rigid-body\"\n".into(),
+            &["[tilt]", "wobble_urad"],
+        ),
+    ];
+    for (text, keys) in cases {
+        let err = SimConfig::parse(Path::new("test.toml"), &text)
+            .map(|_| ())
+            .expect_err(&format!("accepted:\n{text}"))
+            .to_string();
+        for key in keys {
+            assert!(
+                err.contains("test.toml") && err.contains(key),
+                "`{key}` not named in: {err}\n---\n{text}"
+            );
+        }
+    }
+    // The defaults: rigid-body; the patent's scenario keeps eq 1.
+    assert_eq!(ideal_one(1.0, 0.0, 1.0, "").physics, Physics::RigidBody);
+    assert_eq!(
+        SimConfig::preset("patent-example").unwrap().physics,
+        Physics::PatentEq1
+    );
 }

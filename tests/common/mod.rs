@@ -49,6 +49,7 @@ sample_rate_hz = 100.0
 duration_s = {duration_s}
 dtype = "f8"
 seed = 7
+physics = "patent-eq1"
 [site]
 latitude_deg = {latitude_deg}
 azimuth_deg = {azimuth_deg}
