@@ -18,9 +18,10 @@ pub fn run(config: &str, out: &Path, quiet: bool) -> Result<()> {
     let manifest = sim.write(out)?;
     if !quiet {
         println!(
-            "simulated {} gyros × {} samples → {}",
+            "simulated {} gyros × {} samples ({} physics) → {}",
             sim.manifest.gyro.len(),
             sim.shape.iter().product::<usize>() / sim.manifest.gyro.len(),
+            cfg.physics.name(),
             manifest.display()
         );
     }

@@ -321,7 +321,7 @@ fn make_truth(cfg: &SimConfig, models: &[(GyroModel, NoiseParams)]) -> Result<Tr
     let fs = cfg.fs()?;
     let n = cfg.samples()?;
     let gyros = models
-        .iter()
+        .par_iter()
         .enumerate()
         .map(|(i, (m, _))| {
             let g = &cfg.gyro[i];
@@ -331,8 +331,11 @@ fn make_truth(cfg: &SimConfig, models: &[(GyroModel, NoiseParams)]) -> Result<Tr
                 rotation_hz: g.rotation_hz,
                 phase0_deg: g.phase0_deg,
             };
-            // Too short a channel for a plan has no revolutions to describe.
-            let revolutions = match (&m.base, crate::plan::Plan::new(&entry, fs, n, cfg.quantity)) {
+            // Only a configured base has a truth to describe (on an unmoved
+            // base every entry would be zero), and too short a channel for a
+            // plan has no revolutions.
+            let base = m.base.as_deref().filter(|_| cfg.base.is_set());
+            let revolutions = match (base, crate::plan::Plan::new(&entry, fs, n, cfg.quantity)) {
                 (Some(base), Ok(plan)) => plan
                     .revolutions
                     .iter()

@@ -238,8 +238,9 @@ pub struct GyroTruth {
     pub omega_y_rad_s: f64,
     /// Earth rate about z (up), rad/s (the gyro senses it × cos ψ).
     pub omega_z_rad_s: f64,
-    /// Per revolution, under rigid-body physics: the base's rate and
-    /// orientation in the terms of the outputs (empty under patent-eq1).
+    /// Per revolution, under rigid-body physics with a `[base]`: the base's
+    /// rate and orientation in the terms of the outputs (empty under
+    /// patent-eq1, and on an unmoved base, where every entry would be zero).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub revolutions: Vec<RevolutionTruth>,
 }
