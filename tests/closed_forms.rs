@@ -302,11 +302,15 @@ fn rigid_static_tilt_gives_only_the_earth_change() {
     // requirement is 10⁻⁴ °/h.
     let tol = 1e-15;
     let mut worst: f64 = 0.0;
+    let mut worst_truth: f64 = 0.0;
     for (g, gyro) in RIGID_GYROS.iter().enumerate() {
         let revs = revolutions(&res, &sim, g);
         let mut rates = Vec::new();
         for (row, t) in &revs {
             let (fx, fz) = frame_rate(row, gyro.1, earth);
+            worst_truth = worst_truth
+                .max((fx - t.frame_rate_x_deg_h * DEG_H).abs())
+                .max((fz - t.frame_rate_z_deg_h * DEG_H).abs());
             assert!(
                 (fx - t.frame_rate_x_deg_h * DEG_H).abs() <= tol
                     && (fz - t.frame_rate_z_deg_h * DEG_H).abs() <= tol,
@@ -352,10 +356,11 @@ fn rigid_static_tilt_gives_only_the_earth_change() {
         assert!((wx - first_order.0).abs() <= 2e-13 && (wz - first_order.1).abs() <= 2e-13);
     }
     println!(
-        "static tilt (40, −25) µrad: Earth change ({:.3e}, {:.3e}) °/h, |·| ≤ {:.3e} °/h; worst residual against Ωe × Θ {:.1e} °/h",
+        "static tilt (40, −25) µrad: Earth change ({:.3e}, {:.3e}) °/h, |·| ≤ {:.3e} °/h; worst residual against the truth {:.1e} °/h, against Ωe × Θ {:.1e} °/h",
         first_order.0 / DEG_H,
         first_order.1 / DEG_H,
         bound / DEG_H,
+        worst_truth / DEG_H,
         worst / DEG_H
     );
 }
@@ -756,4 +761,57 @@ fn rigid_pair_recovers_the_earth_rate_at_every_latitude_and_azimuth() {
         }
     }
     println!("pair Earth rate, 4 latitudes × 4 azimuths: worst error {worst:.2e} of ωe");
+}
+
+#[test]
+fn rigid_trajectory_file_gives_the_same_frame_rates_as_its_closed_form() {
+    // The rocking of the one-axis test written as a trajectory file at 20 Hz
+    // knots (time_s, angle_x_urad, angle_z_urad) against the analytic
+    // rocking. The Hermite interpolant with three-point slopes is off in rate
+    // by ≈ h²·|a'''|/6 = 0.05²·A·ω³/6 (h the knot spacing): relative
+    // (hω)²/6 = 1.6·10⁻⁴ of A·ω at ω = 2π·0.125 — and the estimator
+    // averages it over two periods; held to 2·10⁻⁴ of A·ω.
+    let dir = tempfile::tempdir().unwrap();
+    let (amp_urad, hz, beta_deg) = (50.0f64, 0.125f64, 30.0f64);
+    let (ww, beta) = (TAU * hz, beta_deg.to_radians());
+    let mut csv = String::from("time_s,angle_x_urad,angle_z_urad\n");
+    for k in 0..=(41 * 20) {
+        let t = k as f64 / 20.0 - 0.5;
+        csv += &format!("{t},{},0\n", amp_urad * (ww * t + beta).sin());
+    }
+    let path = dir.path().join("rock.csv");
+    std::fs::write(&path, csv).unwrap();
+    let (lat, az) = (36.0, 30.0);
+    let earth = earth_xz(lat, az);
+    let gyros = [("f", 1.0, 0.0), ("r", -1.0, 0.0)];
+    let from_file = format!("trajectory = \"{}\"", path.display());
+    let analytic =
+        format!("rock_x_urad = {amp_urad}\nrock_x_hz = {hz}\nrock_x_phase_deg = {beta_deg}");
+    let (sim_a, res_a) = common::run(&rigid_config(&gyros, 40.0, lat, az, &from_file));
+    let (sim_b, res_b) = common::run(&rigid_config(&gyros, 40.0, lat, az, &analytic));
+    let scale = amp_urad * 1e-6 * ww;
+    let mut worst: f64 = 0.0;
+    for (g, gyro) in gyros.iter().enumerate() {
+        let (a, b) = (
+            revolutions(&res_a, &sim_a, g),
+            revolutions(&res_b, &sim_b, g),
+        );
+        assert_eq!(a.len(), b.len());
+        for ((ra, ta), (rb, tb)) in a.iter().zip(&b) {
+            let (ax, az_) = frame_rate(ra, gyro.1, earth);
+            let (bx, bz) = frame_rate(rb, gyro.1, earth);
+            let e = (ax - bx).abs().max((az_ - bz).abs());
+            worst = worst.max(e / scale);
+            assert!(
+                e <= 2e-4 * scale,
+                "{}: rev {}: Δ {e:e} rad/s",
+                gyro.0,
+                ra.revolution
+            );
+            // The truths agree likewise (same weights, interpolated angles).
+            assert!((ta.base_rate_x_deg_h - tb.base_rate_x_deg_h).abs() * DEG_H <= 2e-4 * scale);
+            assert!((ta.orientation_x_urad - tb.orientation_x_urad).abs() <= 2e-4 * amp_urad);
+        }
+    }
+    println!("trajectory file vs analytic rocking: worst Δ frame rate {worst:.2e} of A·ωw");
 }

@@ -16,6 +16,22 @@
 //! piecewise-cubic Hermite interpolant. The frame then turns at
 //! Bᵀ·Ωe + ω_base (base-frame components): the base attitude also changes
 //! which components of the Earth rate the frame sees.
+//!
+//! What the estimator makes of it (derived and tested in
+//! `tests/closed_forms.rs`): a static tilt Θ gives only Bᵀ·Ωe − Ωe ≈ Ωe × Θ;
+//! a constant rate v gives v; rocking a = A·sin(ωw t + β) about x, i.e. a
+//! base rate Re[X·e^{iωw t}] with X = A·ωw·e^{iβ}, gives for the revolution
+//! whose window starts fill [t0, t0 + T) at start phase φs (r = |ωr|, w = ωw)
+//!
+//! ```text
+//! frame_rate_x = Re[X·e^{iw(t0+T)}·K·(r²/(r²−w²) + a·e^{2iφs} − b·e^{−2iφs})]
+//! frame_rate_z = Re[i·sign(ωr)·X·e^{iw(t0+T)}·K·(r·w/(r²−w²) + a·e^{2iφs} + b·e^{−2iφs})]
+//! K = cos²(w·T/4)·sinc(w·T/2),  a = r·w/(2(r+w)(2r+w)),  b = r·w/(2(r−w)(2r−w))
+//! ```
+//!
+//! (the eq-1 wobble's cos²(ωw h/2)·sinc(ωw T/2) is K; the rate adds
+//! r²/(r²−w²) and the start-phase terms, and the estimator answers the
+//! rate's derivative across axes, ≈ Ω̇x/ωr in z, opposite for the two senses).
 
 use std::f64::consts::TAU;
 use std::path::{Path, PathBuf};
