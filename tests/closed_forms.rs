@@ -410,6 +410,28 @@ fn rigid_constant_base_rate_is_the_frame_rate() {
                 gyro.0,
                 row.revolution
             );
+            // What the user reads today: the Earth-corrected "tilt" is the
+            // rate over ωr, θz = −v_x/ωr (−0.159 µrad at 1 rotation/s),
+            // θx = v_z/ωr; to 10⁻³ of |v|/|ωr| (the Earth change, as below).
+            let tilt_tol = 1e-3 * vmag / wr.abs() * 1e6;
+            assert!(
+                (row.tilt_z_urad + v.0 / wr * 1e6).abs() <= tilt_tol
+                    && (row.tilt_x_urad - v.1 / wr * 1e6).abs() <= tilt_tol,
+                "{}: rev {}: tilt ({}, {}) µrad vs ({}, {})",
+                gyro.0,
+                row.revolution,
+                row.tilt_z_urad,
+                row.tilt_x_urad,
+                -v.0 / wr * 1e6,
+                v.1 / wr * 1e6
+            );
+            if gyro.0 == "f1" && row.revolution == 2 {
+                println!(
+                    "constant rate, f1 revolution 2: tilt_z_urad = {:.4} µrad (−v/ωr = {:.4})",
+                    row.tilt_z_urad,
+                    -v.0 / wr * 1e6
+                );
+            }
             // Against v itself: within 10⁻³ relative (the Earth change).
             let rel = (fx - v.0).hypot(fz - v.1) / vmag;
             worst_rel = worst_rel.max(rel);
@@ -449,6 +471,13 @@ fn rigid_constant_base_rate_is_the_frame_rate() {
         }
     }
     // The pair reports the total frame rate: Earth + v.
+    if let Some(p) = res.pairs.first() {
+        println!(
+            "constant rate, pair: omega_x_deg_h − Ωe,x = {:.4} °/h (v = {:.4})",
+            p.omega_x_deg_h - earth.0 / DEG_H,
+            v.0 / DEG_H
+        );
+    }
     for p in &res.pairs {
         let wx = p.omega_x_deg_h * DEG_H - earth.0;
         let wz = p.omega_z_deg_h * DEG_H - earth.1;
