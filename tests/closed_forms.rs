@@ -844,3 +844,67 @@ fn rigid_trajectory_file_gives_the_same_frame_rates_as_its_closed_form() {
     }
     println!("trajectory file vs analytic rocking: worst Δ frame rate {worst:.2e} of A·ωw");
 }
+
+#[test]
+fn rigid_fractional_lags_hold_the_closed_forms_to_the_interpolation_error() {
+    // 1.5 and 3 rotations/s at 100 Hz: n = 66.7 and 33.3 samples, so both
+    // lags fall between samples and the pipeline interpolates (cubic
+    // Lagrange). A static tilt plus constant rates against the truth. The
+    // cubic's error on a sinusoid of amplitude Y = |Ω|/|ωr| (Ω the total
+    // frame rate, Earth included) is ≤ (3/128)·Y·(ωr/fs)⁴ per interpolated
+    // value; D/4 takes three values with weights ¼, ½, ¼ and the fit passes
+    // a constant bias through with gain ≤ 2: frame-rate error ≤
+    // 2·(3/128)·|Ω|·(ωr/fs)⁴, plus the cross-derivative term of the
+    // constant-rate test (2·|Ωe|·|v|/|ωr|) and rounding (10⁻¹⁵ rad/s).
+    let (lat, az) = (50.0, 300.0);
+    let earth = earth_xz(lat, az);
+    let gyros = [
+        ("f15", 1.5, 5.0),
+        ("r15", -1.5, 80.0),
+        ("f3", 3.0, 0.0),
+        ("r3", -3.0, 33.0),
+    ];
+    let v = (1e-6, 0.5e-6);
+    let base = format!(
+        "tilt_x_urad = 40.0\ntilt_z_urad = -25.0\nrate_x_deg_h = {}\nrate_z_deg_h = {}",
+        v.0 / DEG_H,
+        v.1 / DEG_H
+    );
+    let (sim, res) = common::run(&rigid_config(&gyros, 8.0, lat, az, &base));
+    let vmag = v.0.hypot(v.1);
+    let total = OMEGA_EARTH_RAD_S + vmag;
+    let mut worst: f64 = 0.0;
+    for (g, gyro) in gyros.iter().enumerate() {
+        let wr = TAU * gyro.1;
+        let tol = 2.0 * (3.0 / 128.0) * total * (wr / 100.0).powi(4)
+            + 2.0 * OMEGA_EARTH_RAD_S * vmag / wr.abs()
+            + 1e-15;
+        let mut worst_gyro: f64 = 0.0;
+        for (row, t) in revolutions(&res, &sim, g) {
+            let (fx, fz) = frame_rate(row, gyro.1, earth);
+            worst_gyro = worst_gyro.max(
+                (fx - t.frame_rate_x_deg_h * DEG_H)
+                    .abs()
+                    .max((fz - t.frame_rate_z_deg_h * DEG_H).abs()),
+            );
+            let e = (fx - t.frame_rate_x_deg_h * DEG_H)
+                .abs()
+                .max((fz - t.frame_rate_z_deg_h * DEG_H).abs());
+            worst = worst.max(e / vmag);
+            assert!(
+                e <= tol,
+                "{}: rev {}: Δ {e:e} rad/s (tol {tol:e})",
+                gyro.0,
+                row.revolution
+            );
+        }
+        println!(
+            "fractional lags, {} ({} rot/s): worst |frame rate − truth| = {:.2e} °/h (bound {:.2e})",
+            gyro.0,
+            gyro.1,
+            worst_gyro / DEG_H,
+            tol / DEG_H
+        );
+    }
+    println!("fractional lags: worst |frame rate − truth| = {worst:.2e} of |v|");
+}
