@@ -197,11 +197,12 @@ pub struct GyroTruth {
     pub rotation_hz: f64,
     /// Turntable angle at t = 0, degrees.
     pub phase0_deg: f64,
-    /// Static deflection about x, µrad.
+    /// Static eq-1 deflection about x (`[tilt]`), µrad; 0 under rigid-body,
+    /// whose base tilt is in [`Truth::base`].
     pub tilt_x_urad: f64,
-    /// Static deflection about z, µrad.
+    /// Static eq-1 deflection about z, µrad; 0 under rigid-body.
     pub tilt_z_urad: f64,
-    /// Wobble amplitude, µrad.
+    /// Eq-1 wobble amplitude, µrad.
     pub wobble_urad: f64,
     /// Revolutions per wobble cycle.
     pub wobble_revolutions: f64,
@@ -270,7 +271,8 @@ pub struct Truth {
 }
 
 impl Truth {
-    /// The true deflection (θx, θz) of gyro `gyro`'s spin axis at time `t`, µrad:
+    /// The true eq-1 deflection (θx, θz) of gyro `gyro`'s spin axis at time `t`
+    /// (patent-eq1; zero under rigid-body), µrad:
     /// static tilt plus the wobble A·(sin, cos)(2π f_w t + β),
     /// f_w = |rotation_hz| / wobble_revolutions.
     pub fn deflection_urad(&self, gyro: usize, t: f64) -> (f64, f64) {
