@@ -31,6 +31,27 @@ for k in ("wall_s", "kernel_s", "kernel_gb_per_s", "manifest_path", "data_path",
 print(json.dumps(s, sort_keys=True, indent=1))
 PY
 }
+npy_delta() { # how far two result tables are apart, column by column
+  python3 - "$1" "$2" <<'PY'
+import sys
+import numpy as np
+a, b = np.load(sys.argv[1]), np.load(sys.argv[2])
+if a.dtype != b.dtype or a.shape != b.shape:
+    print(f"   dtype/shape {a.dtype}{a.shape} -> {b.dtype}{b.shape}"); sys.exit()
+for name in a.dtype.names:
+    x, y = a[name], b[name]
+    if x.dtype.kind != "f":
+        if not np.array_equal(x, y):
+            print(f"   {name}: {int(np.sum(x != y))} rows differ")
+        continue
+    nan = np.isnan(x) != np.isnan(y)
+    both = ~np.isnan(x) & ~np.isnan(y)
+    d = np.abs(x[both] - y[both])
+    if nan.any() or (d > 0).any():
+        rel = (d / np.maximum(np.abs(x[both]), 1e-300)).max() if d.size else 0.0
+        print(f"   {name}: max |Δ| {d.max() if d.size else 0:.3e}, max relative {rel:.3e}, NaN changes {int(nan.sum())}")
+PY
+}
 compare_dirs() { # $1 old dir, $2 new dir, $3 label
   local f
   for f in $(cd "$1" && find . -type f | sort); do
@@ -39,6 +60,8 @@ compare_dirs() { # $1 old dir, $2 new dir, $3 label
         if ! diff -q <(normalise "$1/$f") <(normalise "$2/$f") >/dev/null; then
           echo "DIFFERS: $3 $f"; { diff <(normalise "$1/$f") <(normalise "$2/$f") | head -20; } || true; differ=1
         fi ;;
+      *.npy)
+        if ! cmp -s "$1/$f" "$2/$f"; then echo "DIFFERS: $3 $f"; npy_delta "$1/$f" "$2/$f"; differ=1; fi ;;
       *)
         if ! cmp -s "$1/$f" "$2/$f"; then echo "DIFFERS: $3 $f"; differ=1; fi ;;
     esac

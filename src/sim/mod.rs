@@ -337,7 +337,7 @@ fn make_truth(cfg: &SimConfig, models: &[(GyroModel, NoiseParams)]) -> Result<Tr
             let base = m.base.as_deref().filter(|_| cfg.base.is_set());
             let revolutions = match (base, crate::plan::Plan::new(&entry, fs, n, cfg.quantity)) {
                 (Some(base), Ok(plan)) => plan
-                    .revolutions
+                    .revolutions()
                     .iter()
                     .map(|rev| truth::revolution_truth(base, m.earth, m.omega_r, fs, &rev))
                     .collect(),

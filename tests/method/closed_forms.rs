@@ -164,7 +164,7 @@ fn revolution_stats_of_a_parabola() {
 // the frame rate and attitude per revolution against closed forms.
 // ---------------------------------------------------------------------------
 
-mod common;
+use crate::common;
 
 use std::f64::consts::{PI, TAU};
 
