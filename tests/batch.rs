@@ -472,6 +472,118 @@ fn shards_partition_the_archive_and_merge_to_the_unsharded_run() {
     assert!(!root.path().join("never").exists());
 }
 
+/// `spinoff --quiet batch ARCHIVE -o OUT --backend cpu EXTRA...` with only
+/// the Slurm variables `env` (any of the caller's are removed).
+fn batch_in_slurm(archive: &Path, out: &Path, extra: &[&str], env: &[(&str, &str)]) -> Output {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_spinoff"));
+    c.args(["--quiet", "batch"])
+        .arg(archive)
+        .arg("-o")
+        .arg(out)
+        .args(["--backend", "cpu"])
+        .args(extra);
+    for (k, _) in std::env::vars_os() {
+        if k.to_string_lossy().starts_with("SLURM_") {
+            c.env_remove(k);
+        }
+    }
+    c.envs(env.iter().copied()).output().unwrap()
+}
+
+#[test]
+fn shard_slurm_and_jobs_follow_the_array_task() {
+    let root = tempfile::tempdir().unwrap();
+    let a = archive(root.path());
+    let never = root.path().join("never");
+
+    // Outside an array job: a usage error that says why, and nothing written.
+    for (env, says) in [
+        (&[][..], "SLURM_ARRAY_TASK_ID is not set"),
+        (
+            &[("SLURM_JOB_ID", "7")][..],
+            "Slurm job 7 is not an array job",
+        ),
+        (
+            &[
+                ("SLURM_ARRAY_TASK_ID", "x"),
+                ("SLURM_ARRAY_TASK_COUNT", "3"),
+            ][..],
+            "SLURM_ARRAY_TASK_ID=`x` is not a non-negative integer",
+        ),
+        (
+            // One task re-submitted alone (`sbatch --array=2`): an array 2..2.
+            &[
+                ("SLURM_ARRAY_TASK_ID", "2"),
+                ("SLURM_ARRAY_TASK_MIN", "2"),
+                ("SLURM_ARRAY_TASK_MAX", "2"),
+                ("SLURM_ARRAY_TASK_COUNT", "1"),
+            ][..],
+            "SLURM_ARRAY_TASK_MIN is 2, not 0",
+        ),
+        (
+            &[
+                ("SLURM_ARRAY_TASK_ID", "3"),
+                ("SLURM_ARRAY_TASK_COUNT", "3"),
+            ][..],
+            "not below the count 3",
+        ),
+    ] {
+        let o = batch_in_slurm(&a, &never, &["--shard", "slurm"], env);
+        assert_eq!(code(&o), 2, "{env:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains(says), "{env:?}: {}", stderr(&o));
+        assert!(!stderr(&o).contains("panicked"), "{}", stderr(&o));
+    }
+    assert!(!never.exists());
+
+    // In an array task: the shard of I/N, from MIN/MAX or from COUNT alone.
+    let fixed = root.path().join("fixed");
+    assert_eq!(code(&batch(&a, &fixed, &["--shard", "1/3"])), 0);
+    let want = statuses(&report(&fixed, "batch.shard-1-of-3.json"));
+    for env in [
+        &[
+            ("SLURM_ARRAY_TASK_ID", "1"),
+            ("SLURM_ARRAY_TASK_MIN", "0"),
+            ("SLURM_ARRAY_TASK_MAX", "2"),
+            ("SLURM_ARRAY_TASK_COUNT", "3"),
+        ][..],
+        &[
+            ("SLURM_ARRAY_TASK_ID", "1"),
+            ("SLURM_ARRAY_TASK_COUNT", "3"),
+        ][..],
+    ] {
+        let out = root.path().join(format!("slurm{}", env.len()));
+        let o = batch_in_slurm(&a, &out, &["--shard", "slurm"], env);
+        assert_eq!(code(&o), 0, "{env:?}: {}", stderr(&o));
+        let r = report(&out, "batch.shard-1-of-3.json");
+        assert_eq!(r["shard"], serde_json::json!({"index": 1, "count": 3}));
+        assert_eq!(statuses(&r), want);
+    }
+
+    // --jobs defaults to SLURM_CPUS_PER_TASK; --jobs itself wins.
+    let jobs = |name: &str, extra: &[&str], env: &[(&str, &str)]| {
+        let out = root.path().join(name);
+        let mut env = env.to_vec();
+        env.push(("RAYON_NUM_THREADS", "4"));
+        let o = batch_in_slurm(&a, &out, extra, &env);
+        assert_eq!(code(&o), 0, "{}", stderr(&o));
+        report(&out, "batch.json")["jobs"].as_u64().unwrap()
+    };
+    assert_eq!(jobs("j-default", &[], &[]), 4);
+    assert_eq!(jobs("j-slurm", &[], &[("SLURM_CPUS_PER_TASK", "1")]), 1);
+    assert_eq!(
+        jobs("j-given", &["--jobs", "3"], &[("SLURM_CPUS_PER_TASK", "1")]),
+        3
+    );
+    let o = batch_in_slurm(&a, &never, &[], &[("SLURM_CPUS_PER_TASK", "0")]);
+    assert_eq!(code(&o), 2, "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("SLURM_CPUS_PER_TASK=`0`"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!never.exists());
+}
+
 #[test]
 fn results_do_not_depend_on_threads_or_jobs() {
     let root = tempfile::tempdir().unwrap();

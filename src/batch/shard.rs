@@ -7,6 +7,10 @@
 //! entries, not on which other recordings exist, not on the machine. So
 //! shards `0..N` partition the archive exactly, and a recording added later
 //! joins one shard without moving any other.
+//!
+//! In a Slurm job array, `--shard slurm` ([`Shard::from_slurm`]) reads the
+//! task's index and the array's size from Slurm's environment, so one job
+//! script serves an array of any size.
 
 use std::fmt;
 use std::str::FromStr;
@@ -38,6 +42,76 @@ impl Shard {
             ));
         }
         Ok(Shard { index, count })
+    }
+
+    /// The shard of a Slurm job array task (`--shard slurm`): index
+    /// `SLURM_ARRAY_TASK_ID`, count `SLURM_ARRAY_TASK_MAX + 1` (the array
+    /// must be `0..N-1`: `SLURM_ARRAY_TASK_MIN` 0 and, where
+    /// `SLURM_ARRAY_TASK_COUNT` is set, no gaps), or `SLURM_ARRAY_TASK_COUNT`
+    /// where MIN/MAX are not set. `var` looks a variable up (e.g.
+    /// `|k| std::env::var(k).ok()`). Refuses, naming the variable, outside an
+    /// array task, on a value that is not a number, and on an array that does
+    /// not number its tasks `0..N-1` (a step, a list with gaps, or one task
+    /// re-submitted alone as `--array=I`, whose array would be `I..I`): any of
+    /// those would silently take the wrong share.
+    pub fn from_slurm(var: impl Fn(&str) -> Option<String>) -> Result<Shard, String> {
+        let get =
+            |k: &str| -> Result<Option<u64>, String> {
+                match var(k) {
+                    None => Ok(None),
+                    Some(v) => v.trim().parse::<u64>().map(Some).map_err(|_| {
+                        format!("--shard slurm: {k}=`{v}` is not a non-negative integer")
+                    }),
+                }
+            };
+        let Some(id) = get("SLURM_ARRAY_TASK_ID")? else {
+            let job = match var("SLURM_JOB_ID") {
+                Some(j) => format!(" (Slurm job {j} is not an array job)"),
+                None => String::new(),
+            };
+            return Err(format!(
+                "--shard slurm: SLURM_ARRAY_TASK_ID is not set: this is not a task of a Slurm job array{job}; \
+                 submit with `sbatch --array=0-N-1` (N shards) or give --shard I/N"
+            ));
+        };
+        let (min, max, count) = (
+            get("SLURM_ARRAY_TASK_MIN")?,
+            get("SLURM_ARRAY_TASK_MAX")?,
+            get("SLURM_ARRAY_TASK_COUNT")?,
+        );
+        if let Some(m) = min.filter(|&m| m != 0) {
+            return Err(format!(
+                "--shard slurm: SLURM_ARRAY_TASK_MIN is {m}, not 0: task I of an array 0..N-1 is shard I/N, \
+                 so the array must start at 0 (to re-run one task of an N-way array keep the array: \
+                 `scontrol requeue JOBID_I`, or give --shard I/N)"
+            ));
+        }
+        let n = match (max, count) {
+            (Some(max), count) => {
+                let n = max.checked_add(1).ok_or_else(|| {
+                    format!("--shard slurm: SLURM_ARRAY_TASK_MAX={max} is too large")
+                })?;
+                if let Some(c) = count.filter(|&c| c != n) {
+                    return Err(format!(
+                        "--shard slurm: SLURM_ARRAY_TASK_COUNT is {c} but the array spans 0..{max} \
+                         (SLURM_ARRAY_TASK_MIN..SLURM_ARRAY_TASK_MAX): it has a step or gaps, \
+                         so some shards would never run; use --array=0-{max} or give --shard I/N"
+                    ));
+                }
+                n
+            }
+            (None, Some(c)) => c,
+            (None, None) => {
+                return Err(
+                    "--shard slurm: SLURM_ARRAY_TASK_ID is set but neither SLURM_ARRAY_TASK_MAX \
+                     nor SLURM_ARRAY_TASK_COUNT is, so the array's size is unknown; give --shard I/N"
+                        .into(),
+                );
+            }
+        };
+        Shard::new(id, n).map_err(|e| {
+            format!("--shard slurm: SLURM_ARRAY_TASK_ID={id} of an array of {n} tasks: {e}")
+        })
     }
 
     /// Whether this is the whole archive.
@@ -105,6 +179,49 @@ mod tests {
         for bad in ["", "3", "16/16", "1/0", "-1/4", "a/4", "1/b", "1/2/3"] {
             assert!(bad.parse::<Shard>().is_err(), "{bad}");
         }
+    }
+
+    #[test]
+    fn slurm_arrays() {
+        type Env = &'static [(&'static str, &'static str)];
+        fn from(pairs: Env) -> Result<Shard, String> {
+            Shard::from_slurm(|k| {
+                pairs
+                    .iter()
+                    .find(|(n, _)| *n == k)
+                    .map(|(_, v)| v.to_string())
+            })
+        }
+        fn ok(pairs: Env, index: u64, count: u64) {
+            assert_eq!(from(pairs), Ok(Shard { index, count }), "{pairs:?}");
+        }
+        fn refused(pairs: Env, says: &str) {
+            let e = from(pairs).unwrap_err();
+            assert!(e.contains(says), "{pairs:?}: {e}");
+        }
+        const ID: &str = "SLURM_ARRAY_TASK_ID";
+        const MIN: &str = "SLURM_ARRAY_TASK_MIN";
+        const MAX: &str = "SLURM_ARRAY_TASK_MAX";
+        const COUNT: &str = "SLURM_ARRAY_TASK_COUNT";
+        ok(&[(ID, "2"), (MIN, "0"), (MAX, "3"), (COUNT, "4")], 2, 4);
+        ok(&[(ID, "0"), (MIN, "0"), (MAX, "15")], 0, 16);
+        ok(&[(ID, "5"), (COUNT, "6")], 5, 6);
+        ok(&[(ID, "0"), (MIN, "0"), (MAX, "0"), (COUNT, "1")], 0, 1);
+        refused(&[], "SLURM_ARRAY_TASK_ID is not set");
+        refused(&[("SLURM_JOB_ID", "7")], "job 7 is not an array job");
+        refused(
+            &[(ID, "2"), (MIN, "2"), (MAX, "2")],
+            "SLURM_ARRAY_TASK_MIN is 2",
+        );
+        refused(
+            &[(ID, "4"), (MIN, "0"), (MAX, "12"), (COUNT, "4")],
+            "step or gaps",
+        );
+        refused(&[(ID, "x"), (MAX, "3")], "SLURM_ARRAY_TASK_ID=`x`");
+        refused(&[(ID, "1"), (MAX, "-3")], "SLURM_ARRAY_TASK_MAX=`-3`");
+        refused(&[(ID, "1")], "size is unknown");
+        refused(&[(ID, "4"), (COUNT, "4")], "not below the count 4");
+        refused(&[(ID, "0"), (MAX, "18446744073709551615")], "too large");
     }
 
     #[test]

@@ -17,11 +17,13 @@ pub struct BatchArgs {
     #[arg(short, long)]
     out: PathBuf,
     /// Take shard I of N (0 ≤ I < N): a fixed share by a hash of each
-    /// recording's relative path, e.g. `--shard $SLURM_ARRAY_TASK_ID/16`.
-    #[arg(long, value_name = "I/N", default_value = "0/1")]
-    shard: Shard,
-    /// Recordings processed at once (default: one per core; each shares the
-    /// one thread pool, so the cores are never oversubscribed).
+    /// recording's relative path. `slurm`: in a Slurm job array
+    /// (`sbatch --array=0-N-1`), task SLURM_ARRAY_TASK_ID's shard of N.
+    #[arg(long, value_name = "I/N|slurm", default_value = "0/1", value_parser = parse_shard)]
+    shard: ShardArg,
+    /// Recordings processed at once (default: SLURM_CPUS_PER_TASK when set,
+    /// else one per core; each shares the one thread pool, so the cores are
+    /// never oversubscribed).
     #[arg(long, short, value_name = "N")]
     jobs: Option<usize>,
     /// Which backend computes the per-revolution statistics.
@@ -40,11 +42,48 @@ pub struct BatchArgs {
     no_plot: bool,
 }
 
+/// `--shard`: a fixed `I/N`, or `slurm` (resolved from the environment).
+#[derive(Clone, Debug)]
+enum ShardArg {
+    Fixed(Shard),
+    Slurm,
+}
+
+fn parse_shard(s: &str) -> std::result::Result<ShardArg, String> {
+    if s.trim() == "slurm" {
+        Ok(ShardArg::Slurm)
+    } else {
+        s.parse().map(ShardArg::Fixed)
+    }
+}
+
+/// `--jobs` when not given: `SLURM_CPUS_PER_TASK` (the cores Slurm gave this
+/// task) when set, else 0 (one per pool thread).
+fn default_jobs(var: impl Fn(&str) -> Option<String>) -> Result<usize> {
+    const K: &str = "SLURM_CPUS_PER_TASK";
+    match var(K) {
+        None => Ok(0),
+        Some(v) => match v.trim().parse::<usize>() {
+            Ok(j) if j > 0 => Ok(j),
+            _ => Err(Error::Usage(format!(
+                "{K}=`{v}` is not a positive integer (it sets the default of --jobs; give --jobs N)"
+            ))),
+        },
+    }
+}
+
 /// Runs `spinoff batch`; exit 1 when any recording failed.
 pub fn run(args: BatchArgs, quiet: bool) -> Result<()> {
-    if args.jobs == Some(0) {
-        return Err(Error::Usage("--jobs must be at least 1".into()));
-    }
+    let env = |k: &str| std::env::var(k).ok();
+    let jobs = match args.jobs {
+        Some(0) => return Err(Error::Usage("--jobs must be at least 1".into())),
+        Some(j) => j,
+        None => default_jobs(env)?,
+    };
+    let shard = match args.shard {
+        ShardArg::Fixed(s) => s,
+        ShardArg::Slurm => Shard::from_slurm(env).map_err(Error::Usage)?,
+    };
     let (engine, why) = Engine::select(args.backend)?;
     if !quiet {
         eprintln!("spinoff: {why}");
@@ -52,8 +91,8 @@ pub fn run(args: BatchArgs, quiet: bool) -> Result<()> {
     let opts = BatchOptions {
         archive: args.archive,
         out: args.out,
-        shard: args.shard,
-        jobs: args.jobs.unwrap_or(0),
+        shard,
+        jobs,
         output: OutputOptions {
             revolutions_csv: !args.no_csv,
             plot: !args.no_plot,
