@@ -159,8 +159,13 @@ fn print_table(r: &BatchReport) {
         );
     }
     print_failures(r, false);
-    if t.done.recordings == 0 && t.failed.recordings == 0 {
-        println!("nothing to do: every recording's results are up to date");
+    if t.done.recordings == 0 {
+        match t.failed.recordings {
+            0 => println!("nothing to do: every recording's results are up to date"),
+            f => println!(
+                "nothing to do: every recording's results are up to date but the {f} that failed (above: fix or remove them)"
+            ),
+        }
     }
     println!("report: {}", r.report_path.display());
     match &r.archive_csv {
