@@ -1,3 +1,4 @@
+# shellcheck shell=bash
 # A single-node Slurm cluster for CI, sourced by ci/slurm/test.sh.
 #
 #   slurm_install   Debian 12's slurmctld, slurmd, slurm-client, munge (and jq) with apt
@@ -116,6 +117,7 @@ CONF
   slurm_wait_for 30 scontrol ping || { slurm_say "slurmctld does not answer scontrol ping"; return 1; }
   slurmd -D -f "$SLURM_CONF" >"$w/log/slurmd.out" 2>&1 &
   SLURM_PIDS+=($!)
+  # shellcheck disable=SC2016
   slurm_wait_for 60 bash -c '[[ $(sinfo -h -N -o %t | head -1) == idle ]]' \
     || { slurm_say "the node did not become idle: $(sinfo -N -l 2>&1)"; return 1; }
   slurm_say "up: $(sinfo -h -N -o '%N %c CPUs %m MB %t')"

@@ -24,6 +24,15 @@ export SLURM_WORK
 source "$repo/ci/slurm/cluster.sh"
 finish() {
   local rc=$?
+  set +e
+  # A job still held on the FIFO (a failed run): let its read end, then
+  # cancel whatever is left on this cluster, before the daemons go.
+  # shellcheck disable=SC2016
+  [[ -p ${fifo:-} ]] && timeout 2 bash -c ': >"$0"' "$fifo" 2>/dev/null
+  if [[ -n ${SLURM_CONF:-} ]] && scontrol ping >/dev/null 2>&1; then
+    squeue -h -o %A 2>/dev/null | xargs -r scancel 2>/dev/null
+    for _ in $(seq 50); do [[ -z $(squeue -h 2>/dev/null) ]] && break; sleep 0.2; done
+  fi
   slurm_stop
   if (( rc != 0 || failed > 0 )); then
     [[ -n ${run:-} && -d $run ]] && for f in "$run"/slurm-*.out; do
@@ -197,8 +206,9 @@ mv tilt tilt.first
 victim=$(jq -r '[.recordings[] | select(.status != "failed") | .recording][0] // empty' \
   tilt.first/batch.shard-2-of-4.json)
 [[ -n $victim ]] || die "shard 2 of 4 has no recording to hold"
-mv "archive/$victim/manifest.toml" "$SLURM_WORK/held-manifest.toml"
-mkfifo "archive/$victim/manifest.toml"
+fifo=$run/archive/$victim/manifest.toml
+mv "$fifo" "$SLURM_WORK/held-manifest.toml"
+mkfifo "$fifo"
 out=$(submit submit.sh) || die "submitting failed: $out"
 jid3=$(grep -Eo '^jid=[0-9]+' <<<"$out" | cut -d= -f2)
 mid3=$(job_id "$(grep -v '^jid=' <<<"$out")")
@@ -213,9 +223,11 @@ scancel "${jid3}_2"
 wait_jobs "$jid3" "$mid3"
 check "task 2 ended CANCELLED ($(state "${jid3}_2"))" grep -q '^CANCELLED' <<<"$(state "${jid3}_2")"
 check "task 2 left no shard report" test ! -e tilt/batch.shard-2-of-4.json
+# shellcheck disable=SC2016
 check "the merge after the cancel lacks shard 2 (archive.csv differs)" bash -c '! cmp -s "$0" tilt/archive.csv' "$SLURM_WORK/full/archive.csv"
-rm "archive/$victim/manifest.toml"
-mv "$SLURM_WORK/held-manifest.toml" "archive/$victim/manifest.toml"
+rm "$fifo"
+mv "$SLURM_WORK/held-manifest.toml" "$fifo"
+fifo=
 out=$(jid=$jid3 bash -c "set -e; $(cat rerun.sh)") || die "the README's re-run block failed: $out"
 mid4=$(job_id "$out")
 wait_jobs "$jid3" "$mid4"
