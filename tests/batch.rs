@@ -533,6 +533,27 @@ fn shard_slurm_and_jobs_follow_the_array_task() {
         assert!(stderr(&o).contains(says), "{env:?}: {}", stderr(&o));
         assert!(!stderr(&o).contains("panicked"), "{}", stderr(&o));
     }
+    #[cfg(unix)]
+    {
+        // A value that is not UTF-8 is a bad value, not a missing one.
+        use std::os::unix::ffi::OsStrExt;
+        let o = Command::new(env!("CARGO_BIN_EXE_spinoff"))
+            .args(["--quiet", "batch"])
+            .arg(&a)
+            .arg("-o")
+            .arg(&never)
+            .args(["--backend", "cpu", "--shard", "slurm"])
+            .env("SLURM_ARRAY_TASK_ID", std::ffi::OsStr::from_bytes(b"1\xff"))
+            .env("SLURM_ARRAY_TASK_COUNT", "3")
+            .output()
+            .unwrap();
+        assert_eq!(code(&o), 2, "{}", stderr(&o));
+        assert!(
+            stderr(&o).contains("SLURM_ARRAY_TASK_ID=`1\u{fffd}` is not"),
+            "{}",
+            stderr(&o)
+        );
+    }
     assert!(!never.exists());
 
     // In an array task: the shard of I/N, from MIN/MAX or from COUNT alone.

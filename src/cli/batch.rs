@@ -74,7 +74,8 @@ fn default_jobs(var: impl Fn(&str) -> Option<String>) -> Result<usize> {
 
 /// Runs `spinoff batch`; exit 1 when any recording failed.
 pub fn run(args: BatchArgs, quiet: bool) -> Result<()> {
-    let env = |k: &str| std::env::var(k).ok();
+    // (lossily: a value that is not UTF-8 is refused as a bad value, not unset)
+    let env = |k: &str| std::env::var_os(k).map(|v| v.to_string_lossy().into_owned());
     let jobs = match args.jobs {
         Some(0) => return Err(Error::Usage("--jobs must be at least 1".into())),
         Some(j) => j,
