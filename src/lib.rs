@@ -30,6 +30,7 @@ pub mod recording;
 pub mod sim;
 pub mod solve;
 pub mod stats;
+pub mod theta;
 pub mod timestamps;
 
 pub use error::{Error, Result};

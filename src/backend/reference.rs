@@ -2,12 +2,10 @@
 //! every fast path is tested against; never tuned.
 //!
 //! It rebuilds the channel's angle θ(t) in radians as one f64 array (memory:
-//! 8 bytes per sample of one gyro at a time):
-//! - angle: the samples, unwrapped through their first differences when the
-//!   output wraps (valid while one sample step stays below π, a weaker
-//!   condition than METHOD §7's |θ(t+h) − θ(t)| < π);
-//! - rate: the trapezoid rule, `θ[i+1] = θ[i] + (ω[i] + ω[i+1])/2·Δt`;
-//! - delta-angle: the running sum, `θ[i] = θ[i−1] + Δ[i]`.
+//! 8 bytes per sample of one gyro at a time) with the crate's one rebuild,
+//! [`crate::theta`]: unwrapped angle, trapezoid-integrated rate, summed
+//! delta-angle (valid while one sample step stays below π, a weaker
+//! condition than METHOD §7's |θ(t+h) − θ(t)| < π).
 //!
 //! A non-finite sample contributes nothing to the reconstruction (so the
 //! revolutions whose footprint avoids it are unaffected) and is counted as
@@ -21,6 +19,7 @@ use crate::plan::{Lag, Plan, Revolution};
 use crate::progress::Progress;
 use crate::recording::Channel;
 use crate::stats::RevStats;
+use crate::theta::{Origin, Rebuild};
 
 /// The f64 scalar backend.
 #[derive(Clone, Copy, Debug, Default)]
@@ -70,69 +69,26 @@ impl Backend for ReferenceBackend {
     }
 }
 
-/// Rebuilds θ (rad) and the per-sample invalid mask.
+/// Rebuilds θ (rad) over the whole channel ([`crate::theta`], absolute
+/// origin) and the per-sample invalid mask.
 pub fn angle_rad(channel: &Channel<'_>, sample_rate_hz: f64) -> (Vec<f64>, Vec<bool>) {
-    let n = channel.len;
-    let scale = channel.scale_to_rad;
-    let mut theta = vec![0.0; n];
-    let invalid: Vec<bool> = (0..n).map(|i| !channel.raw(i).is_finite()).collect();
-    match channel.quantity {
-        Quantity::Angle => match channel.wrap_period_raw() {
-            None => {
-                for i in 0..n {
-                    theta[i] = if invalid[i] {
-                        0.0
-                    } else {
-                        channel.raw(i) * scale
-                    };
-                }
-            }
-            Some(period) => {
-                let mut last_raw = None;
-                let mut last_theta = 0.0;
-                for i in 0..n {
-                    if invalid[i] {
-                        theta[i] = last_theta;
-                        continue;
-                    }
-                    let raw = channel.raw(i);
-                    last_theta = match last_raw {
-                        None => raw * scale,
-                        Some(prev) => last_theta + wrap(raw - prev, period) * scale,
-                    };
-                    last_raw = Some(raw);
-                    theta[i] = last_theta;
-                }
-            }
-        },
-        Quantity::Rate => {
-            let dt = 1.0 / sample_rate_hz;
-            for i in 1..n {
-                let step = if invalid[i] || invalid[i - 1] {
-                    0.0
-                } else {
-                    0.5 * (channel.raw(i - 1) + channel.raw(i)) * scale * dt
-                };
-                theta[i] = theta[i - 1] + step;
-            }
-        }
-        Quantity::DeltaAngle => {
-            for i in 1..n {
-                let step = if invalid[i] {
-                    0.0
-                } else {
-                    channel.raw(i) * scale
-                };
-                theta[i] = theta[i - 1] + step;
-            }
-        }
-    }
+    let mut theta: Vec<f64> = (0..channel.len).map(|i| channel.raw(i)).collect();
+    let invalid: Vec<bool> = theta.iter().map(|v| !v.is_finite()).collect();
+    rebuild(channel, sample_rate_hz).apply(&mut theta, Origin::Absolute);
     (theta, invalid)
 }
 
-/// Reduces `x` to [−period/2, period/2).
-fn wrap(x: f64, period: f64) -> f64 {
-    x - period * (x / period + 0.5).floor()
+/// How `channel`'s samples become θ.
+pub fn rebuild(channel: &Channel<'_>, sample_rate_hz: f64) -> Rebuild {
+    Rebuild {
+        quantity: channel.quantity,
+        wrap_period_raw: match channel.quantity {
+            Quantity::Angle => channel.wrap_period_raw(),
+            _ => None,
+        },
+        scale: channel.scale_to_rad,
+        dt: 1.0 / sample_rate_hz,
+    }
 }
 
 /// θ at `i + lag`: the sample itself for a whole lag, else 4-point cubic

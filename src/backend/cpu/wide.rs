@@ -23,6 +23,7 @@ use crate::npy::Samples;
 use crate::phase::{self, PhaseTable, Rotation};
 use crate::plan::{Plan, Revolution};
 use crate::recording::Channel;
+use crate::theta::{Origin, Rebuild};
 
 /// `1.5·2⁵²`: adding and subtracting it rounds an f64 of magnitude < 2⁵¹ to an integer.
 const ROUND_MAGIC: f64 = 6_755_399_441_055_744.0;
@@ -158,30 +159,19 @@ pub fn span(
                 .count() as u64
         };
     }
+    // Rate and delta-angle become θ (rad) from the span's first sample, by
+    // the crate's one rebuild; angles stay as stored (differenced with the
+    // wrap below, the unit applied to the sums).
     let scale = match k.quantity {
         Quantity::Angle => k.scale,
-        Quantity::Rate => {
-            let mut prev = x[0];
-            x[0] = 0.0;
-            let gain = k.scale;
-            for i in 1..len {
-                let raw = x[i];
-                let step = if prev.is_finite() && raw.is_finite() {
-                    0.5 * (prev + raw) * gain * k.dt
-                } else {
-                    0.0
-                };
-                x[i] = x[i - 1] + step;
-                prev = raw;
+        Quantity::Rate | Quantity::DeltaAngle => {
+            Rebuild {
+                quantity: k.quantity,
+                wrap_period_raw: None,
+                scale: k.scale,
+                dt: k.dt,
             }
-            1.0
-        }
-        Quantity::DeltaAngle => {
-            x[0] = 0.0;
-            for i in 1..len {
-                let raw = x[i];
-                x[i] = x[i - 1] + if raw.is_finite() { raw * k.scale } else { 0.0 };
-            }
+            .apply(x, Origin::Local);
             1.0
         }
     };

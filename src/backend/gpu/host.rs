@@ -4,6 +4,7 @@
 use crate::manifest::Quantity;
 use crate::npy::Samples;
 use crate::recording::Channel;
+use crate::theta::Origin;
 
 /// How a channel's samples sit on the device (the shaders' `FMT_*`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -143,61 +144,10 @@ fn theta_typed(
     out: &mut Vec<[f32; 2]>,
     get: impl Fn(usize) -> f64,
 ) {
+    let mut theta: Vec<f64> = (0..len)
+        .map(|k| get(channel.offset + (lo + k) * channel.stride))
+        .collect();
+    crate::backend::reference::rebuild(channel, sample_rate_hz).apply(&mut theta, Origin::Local);
     out.clear();
-    out.reserve(len);
-    let scale = channel.scale_to_rad;
-    let raw = |k: usize| get(channel.offset + (lo + k) * channel.stride);
-    match channel.quantity {
-        Quantity::Angle => match channel.wrap_period_raw() {
-            None => {
-                // θ = x·scale; relative to the first finite sample.
-                let base = (0..len).map(raw).find(|x| x.is_finite()).unwrap_or(0.0) * scale;
-                for k in 0..len {
-                    let x = raw(k);
-                    let theta = if x.is_finite() { x * scale } else { 0.0 };
-                    out.push(split(theta - base));
-                }
-            }
-            Some(period) => {
-                let mut last_raw: Option<f64> = None;
-                let mut theta = 0.0;
-                for k in 0..len {
-                    let x = raw(k);
-                    if x.is_finite() {
-                        if let Some(prev) = last_raw {
-                            let d = x - prev;
-                            theta += (d - period * (d / period + 0.5).floor()) * scale;
-                        }
-                        last_raw = Some(x);
-                    }
-                    out.push(split(theta));
-                }
-            }
-        },
-        Quantity::Rate => {
-            let dt = 1.0 / sample_rate_hz;
-            let mut theta = 0.0;
-            let mut prev = raw(0);
-            out.push([0.0, 0.0]);
-            for k in 1..len {
-                let x = raw(k);
-                if x.is_finite() && prev.is_finite() {
-                    theta += 0.5 * (prev + x) * scale * dt;
-                }
-                prev = x;
-                out.push(split(theta));
-            }
-        }
-        Quantity::DeltaAngle => {
-            let mut theta = 0.0;
-            out.push([0.0, 0.0]);
-            for k in 1..len {
-                let x = raw(k);
-                if x.is_finite() {
-                    theta += x * scale;
-                }
-                out.push(split(theta));
-            }
-        }
-    }
+    out.extend(theta.into_iter().map(split));
 }

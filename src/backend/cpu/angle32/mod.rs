@@ -1,0 +1,450 @@
+//! The f32 kernel: f32 angle input (wrapped or not), whole or fractional lags.
+//!
+//! # Arithmetic
+//! No angle is ever unwrapped. For each window start `i` (all in the stored
+//! unit; radians come from `scale` on the host):
+//!
+//! - `D1 = θ(i+h) − θ(i)` and `D2 = θ(i+2h) − θ(i+h)` are first differences
+//!   of samples, each kept as an unevaluated f32 pair `hi + lo` that is
+//!   *exact*: `hi = fl(a − b)` and `lo` is its rounding error (Knuth's
+//!   TwoSum, 6 flops). The wrap correction uses a split period
+//!   `P = P_hi + P_lo`: `hi − k·P_hi` is exact by Sterbenz (`hi` lies within a
+//!   factor 2 of `P_hi` whenever `k = ±1`), and `lo − k·P_lo` rounds only at
+//!   the spacing of `lo` (≤ 2⁻²⁴·|D|·2⁻²⁴). So `D1`, `D2` carry ~10⁻¹⁵
+//!   relative error where a naive f32 difference would carry 6·10⁻⁸ of |D|
+//!   (3·10⁻⁸ rad for a drift of 1 rad per half period).
+//! - `y₄ = 4y = (D2_hi − D1_hi) + (D2_lo − D1_lo)`. With any rate offset,
+//!   `D1_hi` and `D2_hi` lie within a factor 2 of each other, so the first
+//!   difference is exact by Sterbenz; otherwise both are small and it rounds
+//!   at 2⁻²⁴·|y₄|. Net: `|δy| ≤ 2·2⁻²⁴·|y| + 2⁻⁴⁸·|D|`, i.e. relative 1.2·10⁻⁷
+//!   of the signal itself.
+//! - Fractional lags: `θ(j+u) − θ(j) = −w₀·d[j−1] + (w₂+w₃)·d[j] + w₃·d[j+1]`
+//!   with the per-sample steps `d[k] = wrap(θ[k+1] − θ[k])` (the reference's
+//!   cubic Lagrange form, written on differences from the base `θ[j]`); each
+//!   step is the exact wrapped pair rounded once, and the terms are added to
+//!   `lo` in f32: error ≲ 2·2⁻²⁴ of one sample step (10⁻⁹ rad at 0.1 rad
+//!   per sample).
+//! - Sums: f32 lanes over blocks of at most [`BLOCK`] window starts
+//!   (≤ 8 additions per lane), reduced pairwise (≤ 4 more) and flushed to
+//!   f64. A block sum of same-signed terms (the rate offset under a drift)
+//!   is within 12·2⁻²⁴ ≈ 7·10⁻⁷ relative worst case, ~10⁻⁷ typical; the tilt
+//!   sums err by ~10⁻⁷ of the tilt itself, far below 0.01 µrad.
+//!
+//! - The compact form: for a span of whole even `n` whose every |D| is at
+//!   most [`COMPACT_LIMIT_RAD`] (1.7·10⁻² rad: any realistic bias at 2
+//!   rotations/s), one rounded f32 per difference is enough — its error
+//!   2⁻²⁴·|D| moves the tilt by ≤ 10⁻⁹ rad — and the low parts are dropped:
+//!   half the arithmetic and memory traffic. Where no lane of a vector
+//!   wraps this is the plain `fl(a − b)`; a vector with a wrap uses the
+//!   split half period, `(a − k·H_hi) − (b + k·H_hi) − k·2H_lo`, exact by
+//!   Sterbenz because a small D across ±π puts both samples near ±π. The
+//!   bound is checked on every computed D; a span that exceeds it is
+//!   redone exactly.
+//! - The offset compact form: a gyro with a large rate offset has a large
+//!   but nearly constant D (at 0.05 rotations/s a bias of 400°/h is 0.02 rad
+//!   per half period). The span then stores `e = D − R` for one f32
+//!   reference `R` (a D of the span), with the bound `L = min(limit,
+//!   |R|/2.001)` on |e|. Where a vector's samples are all at least
+//!   `2.001·(|R| + L)` from 0, `fl(a − b)` is exact (Sterbenz: |a − b| ≤
+//!   |R| + L puts a/b in [1/2, 2]) and so is `e = fl(a − b) − R` (D lies in
+//!   `R ± L ⊂ [R/2, 2R]`); elsewhere (a sample near 0, a wrap) `e` is the
+//!   exact pair of D less R, rounded once (`hi − R` is exact by Sterbenz
+//!   for the same reason). Either way `e` carries at most one rounding,
+//!   `≤ 2⁻²⁴·|e|`, and the compact bound applies to `|e|` instead of `|D|`.
+//!   R cancels exactly from `y₄ = e(i+h) − e(i)`, and the rate sum gets
+//!   `2R` per window start back in f64. One array and one rounding instead
+//!   of two, as for a small D.
+//!
+//! Condition (as in METHOD §7): `|θ(t+h) − θ(t)| < π` (half the wrap period),
+//! so that `wrap(θ(t+h) − θ(t))` equals the reference's per-sample unwrap.
+
+use super::Sink;
+use super::simd::{Scalar, Simd};
+use crate::phase::{self, PhaseTable, Rotation};
+use crate::plan::{Lag, Plan, Revolution};
+
+/// Window starts summed in f32 before a flush to f64 (a multiple of every `LANES`).
+pub const BLOCK: usize = 64;
+
+/// The compact form (one rounded f32 per difference, no low parts) is used
+/// for a span of whole even `n` when every |D| ≤ this bound (rad). Its error,
+/// ≤ 2⁻²⁴·|D| per difference, then moves the least-squares tilt by at most
+/// 2⁻²⁴·max|D| ≤ 10⁻⁹ rad (a tenth of the target) and the rate sums by
+/// 6·10⁻⁸ relative. It covers rate offsets up to ~0.07 rad/s at 2 rotations/s
+/// (any gyro's bias); faster drifts, wrap-heavy data and fractional lags use
+/// the exact pairs.
+pub const COMPACT_LIMIT_RAD: f64 = 1e-9 * 16_777_216.0;
+
+/// The offset form bounds |D − R| by |R|/2 (Sterbenz for `hi − R`) and its
+/// fast path wants samples 2·(|R| + bound) from 0: this factor instead of 2,
+/// so that the roundings of the tested values cannot tip either.
+const OFFSET_MARGIN: f64 = 2.001;
+
+/// Readable (never written, possibly stale) entries after the difference
+/// arrays, so that a revolution's last partial vector loads a whole vector;
+/// its extra lanes are cleared with a bit mask (stale NaN included).
+const TAIL_PAD: usize = 16;
+
+/// `1.5·2²³`: adding and subtracting it rounds an f32 of magnitude < 2²² to an integer.
+const ROUND_MAGIC: f32 = 12_582_912.0;
+
+/// How the lags are arranged.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LagMode {
+    /// Whole even `n`: `2h = 2·h`, so `D2[i] = D1[i + h]` (one difference array).
+    Even,
+    /// `h` fractional, `2h` whole (odd whole `n`).
+    HalfFrac,
+    /// Both fractional.
+    BothFrac,
+}
+
+impl LagMode {
+    /// The arrangement of `plan`'s lags.
+    pub fn of(plan: &Plan) -> LagMode {
+        let (h, f) = (plan.half(), plan.full());
+        if !h.is_fractional() && !f.is_fractional() && f.whole() == 2 * h.whole() {
+            LagMode::Even
+        } else if f.is_fractional() {
+            LagMode::BothFrac
+        } else {
+            LagMode::HalfFrac
+        }
+    }
+}
+
+/// The split wrap period in the stored unit.
+#[derive(Clone, Copy, Debug)]
+pub struct Wrap32 {
+    inv: f32,
+    neg_hi: f32,
+    neg_lo: f32,
+}
+
+impl Wrap32 {
+    /// Splits the period `period` (stored unit) into f32 `hi + lo`.
+    pub fn new(period: f64) -> Wrap32 {
+        let hi = period as f32;
+        let lo = (period - f64::from(hi)) as f32;
+        Wrap32 {
+            inv: (1.0 / period) as f32,
+            neg_hi: -hi,
+            neg_lo: -lo,
+        }
+    }
+}
+
+/// Everything the f32 kernel needs to know about one channel and plan.
+#[derive(Clone, Copy, Debug)]
+pub struct Angle32 {
+    /// Whole part of `h`.
+    pub w1: usize,
+    /// Whole part of `2h`.
+    pub w2: usize,
+    /// Lag arrangement.
+    pub mode: LagMode,
+    i1: [f32; 3],
+    i2: [f32; 3],
+    /// The wrap period, when the angle wraps.
+    pub wrap: Option<Wrap32>,
+    /// Stored unit → radians.
+    pub scale: f64,
+    /// The stencil's reach past a window start ([`Lag::reach`] of `2h`).
+    pub reach: usize,
+}
+
+/// The cubic interpolation written on differences from the base sample:
+/// `θ(j + u) − θ(j) = c0·(θ[j] − θ[j−1]) + c1·(θ[j+1] − θ[j]) + c2·(θ[j+2] − θ[j+1])`
+/// (all zero for a whole lag).
+pub(crate) fn interp_coefficients(lag: &Lag) -> [f64; 3] {
+    if !lag.is_fractional() {
+        return [0.0; 3];
+    }
+    let w = lag.cubic_weights();
+    [-w[0], w[2] + w[3], w[3]]
+}
+
+fn interp_coefficients_f32(lag: &Lag) -> [f32; 3] {
+    interp_coefficients(lag).map(|c| c as f32)
+}
+
+impl Angle32 {
+    /// The kernel parameters for `plan` with samples wrapping at `wrap_period` (stored unit).
+    pub fn new(plan: &Plan, wrap_period: Option<f64>, scale: f64) -> Angle32 {
+        let (h, f) = (plan.half(), plan.full());
+        let mode = LagMode::of(plan);
+        Angle32 {
+            w1: h.whole(),
+            w2: f.whole(),
+            mode,
+            i1: interp_coefficients_f32(&h),
+            i2: interp_coefficients_f32(&f),
+            wrap: wrap_period.map(Wrap32::new),
+            scale,
+            reach: f.reach(),
+        }
+    }
+}
+
+/// The scratch arrays of the f32 kernel (reused across spans; never cleared).
+#[derive(Clone, Debug, Default)]
+pub struct Buffers {
+    d1h: Grow<f32>,
+    d1l: Grow<f32>,
+    d2h: Grow<f32>,
+    d2l: Grow<f32>,
+    steps: Grow<f32>,
+}
+
+impl Buffers {
+    /// Fills every buffer with NaN (the dirty-scratch tests).
+    pub fn poison(&mut self) {
+        for v in [
+            &mut self.d1h,
+            &mut self.d1l,
+            &mut self.d2h,
+            &mut self.d2l,
+            &mut self.steps,
+        ] {
+            v.poison(f32::NAN);
+        }
+    }
+}
+
+/// A reusable scratch vector of the kernels: it grows on demand and is
+/// never cleared between spans. [`Grow::poison`] fills its whole capacity,
+/// and every later growth, with a marker (NaN), so that a kernel reading an
+/// entry it did not write in this span — stale or freshly grown — fails
+/// loudly (the dirty-scratch tests).
+#[derive(Clone, Debug, Default)]
+pub struct Grow<T> {
+    v: Vec<T>,
+    fill: Option<T>,
+}
+
+impl<T: Copy + Default> Grow<T> {
+    /// The first `n` entries, growing the vector if needed.
+    #[inline]
+    pub fn sized(&mut self, n: usize) -> &mut [T] {
+        if self.v.len() < n {
+            self.v.resize(n, self.fill.unwrap_or_default());
+        }
+        &mut self.v[..n]
+    }
+
+    /// Fills the whole capacity with `marker`, and grows with it from now on.
+    pub fn poison(&mut self, marker: T) {
+        let cap = self.v.capacity();
+        self.v.clear();
+        self.v.resize(cap, marker);
+        self.fill = Some(marker);
+    }
+}
+
+impl<T> std::ops::Deref for Grow<T> {
+    type Target = [T];
+    fn deref(&self) -> &[T] {
+        &self.v
+    }
+}
+
+/// Lanes of the token `_s`.
+#[inline(always)]
+pub fn lanes<S: Simd>(_s: S) -> usize {
+    S::LANES
+}
+
+/// Runs `body` with `lanes` bound to a vector token and `i` to every vector
+/// start in `0..count`; the last vector overlaps the previous one instead of
+/// running past `count` (the bodies are idempotent), and counts below one
+/// vector run on [`Scalar`]. A macro, so that one body is instantiated for
+/// both tokens.
+macro_rules! for_each_vector {
+    ($s:expr, $count:expr, |$l:ident, $i:ident| $body:expr) => {{
+        let count: usize = $count;
+        let simd = $s;
+        let width = lanes(simd);
+        if count < width {
+            for $i in 0..count {
+                let $l = Scalar;
+                $body;
+            }
+        } else {
+            let mut start = 0;
+            while start + width <= count {
+                let ($l, $i) = (simd, start);
+                $body;
+                start += width;
+            }
+            if start < count {
+                let ($l, $i) = (simd, count - width);
+                $body;
+            }
+        }
+    }};
+}
+
+mod compact;
+mod exact;
+mod reduce;
+
+use exact::{all_finite, differences};
+use reduce::{View, revolution_sums};
+
+#[allow(clippy::too_many_arguments)]
+/// The statistics of `revs`, whose footprints all lie in `x`
+/// (`x[0]` is channel sample `base`). Appends one [`RevStats`](crate::stats::RevStats) per revolution.
+#[inline(always)]
+pub fn span<S: Simd>(
+    s: S,
+    k: &Angle32,
+    table: &PhaseTable,
+    x: &[f32],
+    base: usize,
+    revs: &[Revolution],
+    b: &mut Buffers,
+    out: &mut Sink<'_>,
+) {
+    let count = x.len() - k.reach;
+    let reference = differences(s, k, x, count, b);
+    let compact = reference.is_some();
+    // The compact form's reference R, returned to the rate sum: 2R per start.
+    let twice_offset = 2.0 * f64::from(reference.unwrap_or(0.0));
+    // The compact pass proved the samples finite.
+    let finite = compact || all_finite(s, x);
+    let view = View::new(k, b, compact);
+    let mut rotation = Rotation::default();
+    let q = 0.25 * k.scale;
+    // The quarter-phase picks (rad), NaN where the instant is not in the data.
+    let picks_of = |rev: &Revolution| {
+        rev.picks.map(|p| match p {
+            Some(p) => {
+                let a = q * view.y4(p.sample - base);
+                phase::interpolate_pick(&p, a, || q * view.y4(p.sample + 1 - base))
+            }
+            None => f64::NAN,
+        })
+    };
+    for (r, rev) in revs.iter().enumerate() {
+        let picks = picks_of(rev);
+        // The predictor the sums are taken about ([`super::finish`]): y ≈
+        // C cos φ + S sin φ with C, S from the picks (C = y(0) = −y(π),
+        // S = y(π/2) = −y(3π/2)); a component whose picks fall outside a
+        // partial revolution is borrowed from a neighbour in the span. Its
+        // accuracy only decides how small the f32 sums' error is.
+        let mut cs = predictor(&picks);
+        if cs.iter().any(|x| !x.is_finite()) {
+            for other in [r + 1, r.wrapping_sub(1)] {
+                if let Some(o) = revs.get(other) {
+                    let borrowed = predictor(&picks_of(o));
+                    for (x, y) in cs.iter_mut().zip(borrowed) {
+                        if !x.is_finite() {
+                            *x = y;
+                        }
+                    }
+                }
+            }
+        }
+        let [c_p, s_p] = cs.map(|x| if x.is_finite() { x / q } else { 0.0 });
+        // Into the table's frame: φ = a_j + δ.
+        let (sd, cd) = rotation.of(table, rev);
+        let ab = [(c_p * cd + s_p * sd) as f32, (s_p * cd - c_p * sd) as f32];
+        let ab = if ab.iter().all(|x| x.is_finite()) {
+            ab
+        } else {
+            [0.0; 2]
+        };
+        let o = rev.start - base;
+        let mut sums = revolution_sums(
+            s,
+            &view.at(o),
+            table.cos32(),
+            table.sin32(),
+            ab,
+            rev.end - rev.start,
+        );
+        sums[3] += twice_offset * (rev.end - rev.start) as f64;
+        let mut st = super::finish(table, rev, sums, k.scale, &mut rotation, ab);
+        st.picks = picks;
+        if !finite {
+            let (lo, hi) = rev.footprint;
+            st.invalid = x[lo - base..=hi - base]
+                .iter()
+                .filter(|v| !v.is_finite())
+                .count() as u64;
+        }
+        out.push(rev, st);
+    }
+}
+
+/// `[C, S]` from the quarter-phase picks `[y(0), y(π/2), y(π), y(3π/2)]`:
+/// the mean of those available (`C = y(0) = −y(π)`), NaN where neither is
+/// (a non-finite pick counts as unavailable).
+fn predictor(picks: &[f64; 4]) -> [f64; 2] {
+    let mean = |a: f64, b: f64| match (!a.is_finite(), !b.is_finite()) {
+        (false, false) => 0.5 * (a - b),
+        (false, true) => a,
+        (true, false) => -b,
+        (true, true) => f64::NAN,
+    };
+    [mean(picks[0], picks[2]), mean(picks[1], picks[3])]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::manifest::{GyroEntry, Quantity};
+
+    fn kernel(rotation_hz: f64) -> (Angle32, Plan) {
+        let g = GyroEntry {
+            name: "g".into(),
+            rotation_hz,
+            phase0_deg: 0.0,
+        };
+        let plan = Plan::new(&g, 100.0, 1000, Quantity::Angle).unwrap();
+        (Angle32::new(&plan, None, 1.0), plan)
+    }
+
+    #[test]
+    fn fractional_lags_from_a_plan_pass_the_kernel_asserts() {
+        // n = 51 (h fractional, 2h whole) and n = 50.6 (both fractional).
+        for rate in [100.0 / 51.0, 100.0 / 50.6] {
+            let (k, _) = kernel(rate);
+            let x = vec![0.5f32; 400];
+            let count = x.len() - k.reach;
+            assert_eq!(
+                differences(Scalar, &k, &x, count, &mut Buffers::default()),
+                None
+            );
+        }
+    }
+
+    /// The former hole: the half-fractional path read the steps up to
+    /// i + 2h_whole + 1 assuming 2h_whole ≥ h_whole + 2, but asserted only
+    /// 2h_whole > h_whole. Kernel parameters that break the assumption (no
+    /// plan can make them: its fields are private) must panic, not read
+    /// out of bounds.
+    #[test]
+    #[should_panic(expected = "fractional-lag kernel")]
+    fn a_half_fractional_kernel_with_2h_too_close_to_h_panics() {
+        let (mut k, _) = kernel(100.0 / 51.0);
+        assert_eq!(k.mode, LagMode::HalfFrac);
+        k.w2 = k.w1 + 1;
+        k.reach = k.w2;
+        let x = vec![0.5f32; 400];
+        let count = x.len() - k.reach;
+        differences(Scalar, &k, &x, count, &mut Buffers::default());
+    }
+
+    /// The other: the interpolation reads the step at j − 1 = i + h_whole − 1.
+    #[test]
+    #[should_panic(expected = "fractional-lag kernel")]
+    fn a_fractional_kernel_with_a_zero_whole_half_lag_panics() {
+        let (mut k, _) = kernel(100.0 / 50.6);
+        assert_eq!(k.mode, LagMode::BothFrac);
+        k.w1 = 0;
+        let x = vec![0.5f32; 400];
+        let count = x.len() - k.reach;
+        differences(Scalar, &k, &x, count, &mut Buffers::default());
+    }
+}
