@@ -32,5 +32,6 @@ pub mod solve;
 pub mod stats;
 pub mod theta;
 pub mod timestamps;
+pub mod uncertainty;
 
 pub use error::{Error, Result};

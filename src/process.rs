@@ -14,6 +14,7 @@ use crate::progress::Progress;
 use crate::recording::Recording;
 use crate::solve::{self, PairRow, RevolutionRow, Stat};
 use crate::timestamps::{self, TimingReport};
+use crate::uncertainty;
 
 /// Everything a run produces, ready to be written.
 #[derive(Clone, Debug)]
@@ -93,6 +94,18 @@ pub struct GyroSummary {
     pub revolutions_invalid: usize,
     /// Revolutions whose windows span a timestamp gap, duplicate or jitter.
     pub revolutions_timing_flagged: usize,
+    /// The frame's rate about x (Earth removed when a site is given), °/h.
+    pub frame_rate_x_deg_h: Stat,
+    /// The frame's rate about z, °/h.
+    pub frame_rate_z_deg_h: Stat,
+    /// The orientation change about x over the run (the last row's attitude), µrad.
+    pub attitude_x_urad: f64,
+    /// The orientation change about z over the run, µrad.
+    pub attitude_z_urad: f64,
+    /// 1σ of `attitude_x_urad`, µrad.
+    pub attitude_x_sigma_urad: f64,
+    /// 1σ of `attitude_z_urad`, µrad.
+    pub attitude_z_sigma_urad: f64,
     /// θz (Earth-corrected when a site is given), µrad.
     pub tilt_z_urad: Stat,
     /// θx (Earth-corrected when a site is given), µrad.
@@ -122,10 +135,12 @@ pub struct PairSummary {
     pub omega_x_deg_h: Stat,
     /// ωz, °/h.
     pub omega_z_deg_h: Stat,
-    /// Latitude from the mean ωz, deg.
-    pub latitude_deg: f64,
-    /// Azimuth candidates α and 180° − α from the mean ωx, deg.
-    pub azimuth_candidates_deg: [f64; 2],
+    /// The frame's rate about x, less the Earth rate when a site is given, °/h.
+    pub frame_rate_x_deg_h: Stat,
+    /// The frame's rate about z, less the Earth rate when a site is given, °/h.
+    pub frame_rate_z_deg_h: Stat,
+    /// Latitude and azimuth from the mean ωx, ωz, with 1σ.
+    pub north: North,
 }
 
 /// Plans every gyro of `recording`, refusing gyros with no complete revolution.
@@ -200,6 +215,21 @@ pub fn process(
             }
         }
     }
+    // The σ and attitude columns need each gyro's neighbouring revolutions
+    // (and the validity the timing check decided).
+    {
+        let mut rest: &mut [RevolutionRow] = &mut rows;
+        let mut parts = Vec::with_capacity(per_gyro.len());
+        for range in &per_gyro {
+            let (head, tail) = std::mem::take(&mut rest).split_at_mut(range.len());
+            parts.push(head);
+            rest = tail;
+        }
+        parts
+            .into_par_iter()
+            .zip(&plans)
+            .for_each(|(part, plan)| uncertainty::annotate_gyro(part, plan));
+    }
     let index_of = |name: &str| m.gyro.iter().position(|g| g.name == name);
     let mut pairs = Vec::new();
     let mut pair_summaries = Vec::new();
@@ -215,33 +245,9 @@ pub fn process(
             p as u32,
             (&plans[f], &rows[per_gyro[f].clone()]),
             (&plans[r], &rows[per_gyro[r].clone()]),
+            site,
         );
-        let [tilt_z, tilt_x, omega_x, omega_z] = solve::column_stats(
-            &prs,
-            |r| r.valid,
-            |r| {
-                [
-                    r.tilt_z_urad,
-                    r.tilt_x_urad,
-                    r.omega_x_deg_h,
-                    r.omega_z_deg_h,
-                ]
-            },
-        );
-        let lat = crate::earth::latitude_deg(omega_z.mean / crate::earth::RAD_S_TO_DEG_H);
-        pair_summaries.push(PairSummary {
-            forward: entry.forward.clone(),
-            reverse: entry.reverse.clone(),
-            tilt_z_urad: tilt_z,
-            tilt_x_urad: tilt_x,
-            omega_x_deg_h: omega_x,
-            omega_z_deg_h: omega_z,
-            latitude_deg: lat,
-            azimuth_candidates_deg: crate::earth::azimuth_candidates_deg(
-                omega_x.mean / crate::earth::RAD_S_TO_DEG_H,
-                lat,
-            ),
-        });
+        pair_summaries.push(pair_summary(entry, &prs));
         pairs.extend(prs);
     }
 
@@ -282,13 +288,88 @@ pub fn process(
     })
 }
 
+/// One pair's summary over its rows, with the north finding.
+fn pair_summary(entry: &crate::manifest::PairEntry, prs: &[PairRow]) -> PairSummary {
+    let [tilt_z, tilt_x, omega_x, omega_z, frame_x, frame_z] = solve::column_stats(
+        prs,
+        |r| r.valid,
+        |r| {
+            [
+                r.tilt_z_urad,
+                r.tilt_x_urad,
+                r.omega_x_deg_h,
+                r.omega_z_deg_h,
+                r.frame_rate_x_deg_h,
+                r.frame_rate_z_deg_h,
+            ]
+        },
+    );
+    PairSummary {
+        forward: entry.forward.clone(),
+        reverse: entry.reverse.clone(),
+        tilt_z_urad: tilt_z,
+        tilt_x_urad: tilt_x,
+        omega_x_deg_h: omega_x,
+        omega_z_deg_h: omega_z,
+        frame_rate_x_deg_h: frame_x,
+        frame_rate_z_deg_h: frame_z,
+        north: North::from_rates(&omega_x, &omega_z),
+    }
+}
+
+/// North finding from a pair's mean non-co-rotating rates (METHOD §5), with
+/// 1σ propagated from their standard errors (correlation between
+/// revolutions included).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct North {
+    /// Latitude λ = asin(ωz/ωe), deg.
+    pub latitude_deg: f64,
+    /// 1σ of the latitude, deg.
+    pub latitude_sigma_deg: f64,
+    /// The azimuth candidates α and 180° − α of the spin axis (+y),
+    /// clockwise from north, deg: one run cannot tell them apart.
+    pub azimuth_candidates_deg: [f64; 2],
+    /// 1σ of either candidate, deg.
+    pub azimuth_sigma_deg: f64,
+}
+
+impl North {
+    /// From the mean ωx, ωz (°/h) and their standard errors.
+    pub fn from_rates(omega_x: &Stat, omega_z: &Stat) -> North {
+        let to_rad = 1.0 / crate::earth::RAD_S_TO_DEG_H;
+        let (wx, wz) = (omega_x.mean * to_rad, omega_z.mean * to_rad);
+        let (sx, sz) = (omega_x.sem * to_rad, omega_z.sem * to_rad);
+        let we = crate::earth::OMEGA_EARTH_RAD_S;
+        let lat = crate::earth::latitude_deg(wz);
+        let azimuth_candidates_deg = crate::earth::azimuth_candidates_deg(wx, lat);
+        let (lat_r, az_r) = (lat.to_radians(), azimuth_candidates_deg[0].to_radians());
+        // λ = asin(ωz/ωe): dλ/dωz = 1/(ωe cos λ). sin α = −ωx/(ωe cos λ):
+        // dα/dωx = −1/(ωe cos λ cos α), dα/dλ = tan α tan λ.
+        let dlat = 1.0 / (we * lat_r.cos());
+        let latitude_sigma_deg = (sz * dlat).to_degrees();
+        let da_dx = 1.0 / (we * lat_r.cos() * az_r.cos());
+        let da_dlat = az_r.tan() * lat_r.tan();
+        let azimuth_sigma_deg = ((sx * da_dx).powi(2) + (da_dlat * dlat * sz).powi(2))
+            .sqrt()
+            .to_degrees();
+        North {
+            latitude_deg: lat,
+            latitude_sigma_deg,
+            azimuth_candidates_deg,
+            azimuth_sigma_deg,
+        }
+    }
+}
+
 /// One gyro's summary over its rows.
 fn gyro_summary(g: &crate::manifest::GyroEntry, plan: &Plan, rs: &[RevolutionRow]) -> GyroSummary {
-    let [tz, tx, tzu, txu, rate, residual] = solve::column_stats(
+    let [fx, fz, tz, tx, tzu, txu, rate, residual] = solve::column_stats(
         rs,
         |r| r.complete && r.valid,
         |r| {
             [
+                r.frame_rate_x_deg_h,
+                r.frame_rate_z_deg_h,
                 r.tilt_z_urad,
                 r.tilt_x_urad,
                 r.tilt_z_uncorrected_urad,
@@ -298,6 +379,7 @@ fn gyro_summary(g: &crate::manifest::GyroEntry, plan: &Plan, rs: &[RevolutionRow
             ]
         },
     );
+    let last = rs.iter().rev().find(|r| r.attitude_x_urad.is_finite());
     let (mut complete, mut invalid, mut timing_flagged) = (0, 0, 0);
     for r in rs {
         complete += usize::from(r.complete);
@@ -313,6 +395,12 @@ fn gyro_summary(g: &crate::manifest::GyroEntry, plan: &Plan, rs: &[RevolutionRow
         revolutions_partial: rs.len() - complete,
         revolutions_invalid: invalid,
         revolutions_timing_flagged: timing_flagged,
+        frame_rate_x_deg_h: fx,
+        frame_rate_z_deg_h: fz,
+        attitude_x_urad: last.map_or(f64::NAN, |r| r.attitude_x_urad),
+        attitude_z_urad: last.map_or(f64::NAN, |r| r.attitude_z_urad),
+        attitude_x_sigma_urad: last.map_or(f64::NAN, |r| r.attitude_x_sigma_urad),
+        attitude_z_sigma_urad: last.map_or(f64::NAN, |r| r.attitude_z_sigma_urad),
         tilt_z_urad: tz,
         tilt_x_urad: tx,
         tilt_z_uncorrected_urad: tzu,

@@ -17,12 +17,23 @@ use crate::plan::{Plan, Revolution};
 use crate::progress::Progress;
 use crate::recording::Channel;
 use crate::stats::RevStats;
+use crate::uncertainty;
 
 /// Radians to microradians.
 const URAD: f64 = 1e6;
 
 /// One gyro's result for one revolution (a row of `revolutions.csv`).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+///
+/// **What the columns are on a real rig** (METHOD §9): a rate-integrating
+/// gyro (FOG, RLG, MEMS) on a rigid rig senses only the frame's angular
+/// rate, so C and S of the fit are `−Ωx/ωr` and `Ωz/ωr`: the `frame_rate_*`
+/// columns, free of the gyro's rate offset (Earth rate removed when the
+/// manifest has a `[site]`, leaving the base's own rotation), and their
+/// running integral, the `attitude_*` columns. A static tilt gives no signal.
+/// The `tilt_*` columns are the patent's reading of the same numbers under
+/// its model (eq 1: a deflection of the spin axis added to the output);
+/// on a real rig they are the frame rate divided by ωr, in µrad.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
 pub struct RevolutionRow {
     /// Gyro index in the manifest.
     pub gyro: u32,
@@ -32,10 +43,33 @@ pub struct RevolutionRow {
     pub start_s: f64,
     /// Centroid of the data the estimate uses (`start + T`), s.
     pub mid_s: f64,
+    /// The frame's angular rate about x over the revolution, −ωr·C, less
+    /// the Earth rate when a site is given, °/h.
+    pub frame_rate_x_deg_h: f64,
+    /// The frame's angular rate about z, ωr·S, less the Earth rate when a
+    /// site is given, °/h.
+    pub frame_rate_z_deg_h: f64,
+    /// 1σ of `frame_rate_x_deg_h` (ARW noise model, [`crate::uncertainty`]), °/h.
+    pub frame_rate_x_sigma_deg_h: f64,
+    /// 1σ of `frame_rate_z_deg_h`, °/h.
+    pub frame_rate_z_sigma_deg_h: f64,
+    /// The frame's orientation change about x since the first valid
+    /// revolution: the running integral of `frame_rate_x_deg_h`, µrad.
+    pub attitude_x_urad: f64,
+    /// The orientation change about z, µrad.
+    pub attitude_z_urad: f64,
+    /// 1σ of `attitude_x_urad` (a random walk of the revolutions' noise), µrad.
+    pub attitude_x_sigma_urad: f64,
+    /// 1σ of `attitude_z_urad`, µrad.
+    pub attitude_z_sigma_urad: f64,
     /// θz by least squares, Earth-corrected when a site is given, µrad.
     pub tilt_z_urad: f64,
     /// θx by least squares, Earth-corrected when a site is given, µrad.
     pub tilt_x_urad: f64,
+    /// 1σ of `tilt_z_urad` (and of its uncorrected form), µrad.
+    pub tilt_z_sigma_urad: f64,
+    /// 1σ of `tilt_x_urad`, µrad.
+    pub tilt_x_sigma_urad: f64,
     /// θz by least squares without the Earth correction (C of METHOD §4), µrad.
     pub tilt_z_uncorrected_urad: f64,
     /// θx by least squares without the Earth correction (S of METHOD §4), µrad.
@@ -61,12 +95,20 @@ pub struct RevolutionRow {
     /// No gap, duplicate or excess jitter in the timestamps of its windows
     /// (always true without timestamps).
     pub timing_ok: bool,
-    /// Whether `tilt_*_urad` carry the Earth correction.
+    /// Whether `tilt_*_urad` and `frame_rate_*` carry the Earth correction.
     pub earth_corrected: bool,
+    /// Whether an invalid or missing revolution was bridged in the attitude
+    /// before this row ([`crate::uncertainty`]).
+    pub attitude_bridged: bool,
 }
 
 /// A counter-rotating pair's result for one revolution (a row of `pairs.csv`).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+///
+/// On a rigid rig every rotation of the frame flips sign with the sense of
+/// rotation, so the pair's `tilt_*` holds only what does not (0 for a rigid
+/// rig; under the patent's eq 1, the deflection), and `omega_*` is the
+/// frame's total rate (Earth + base), whatever the site (METHOD §5, §9).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
 pub struct PairRow {
     /// Pair index in the manifest.
     pub pair: u32,
@@ -74,10 +116,31 @@ pub struct PairRow {
     pub revolution: i64,
     /// Mean of the two gyros' `mid_s`, s.
     pub time_s: f64,
+    /// The frame's rate about x, ωx less the Earth rate when a site is given, °/h.
+    pub frame_rate_x_deg_h: f64,
+    /// The frame's rate about z, ωz less the Earth rate when a site is given, °/h.
+    pub frame_rate_z_deg_h: f64,
+    /// 1σ of `frame_rate_x_deg_h` (and of `omega_x_deg_h`), °/h.
+    pub frame_rate_x_sigma_deg_h: f64,
+    /// 1σ of `frame_rate_z_deg_h` (and of `omega_z_deg_h`), °/h.
+    pub frame_rate_z_sigma_deg_h: f64,
+    /// The frame's orientation change about x since the first valid
+    /// revolution (running integral of `frame_rate_x_deg_h`), µrad.
+    pub attitude_x_urad: f64,
+    /// The orientation change about z, µrad.
+    pub attitude_z_urad: f64,
+    /// 1σ of `attitude_x_urad`, µrad.
+    pub attitude_x_sigma_urad: f64,
+    /// 1σ of `attitude_z_urad`, µrad.
+    pub attitude_z_sigma_urad: f64,
     /// θz = (C_f + C_b)/2, µrad.
     pub tilt_z_urad: f64,
     /// θx = (S_f + S_b)/2, µrad.
     pub tilt_x_urad: f64,
+    /// 1σ of `tilt_z_urad`, µrad.
+    pub tilt_z_sigma_urad: f64,
+    /// 1σ of `tilt_x_urad`, µrad.
+    pub tilt_x_sigma_urad: f64,
     /// Non-co-rotating rate ωx = w·(C_b − C_f)/2, °/h.
     pub omega_x_deg_h: f64,
     /// Non-co-rotating rate ωz = w·(S_f − S_b)/2, °/h.
@@ -90,6 +153,9 @@ pub struct PairRow {
     pub azimuth_alt_deg: f64,
     /// Both revolutions complete and valid.
     pub valid: bool,
+    /// Whether an invalid or missing revolution was bridged in the attitude
+    /// before this row.
+    pub attitude_bridged: bool,
 }
 
 /// The least-squares fit of one revolution, before any Earth correction.
@@ -105,16 +171,23 @@ pub struct Fit {
     pub conditioned: bool,
 }
 
+/// A partial revolution's fit is valid only while its noise gain — the
+/// square root of the largest eigenvalue of the inverse normal matrix,
+/// against a complete revolution's `2/n` — stays within this factor: a fit
+/// at most 3× noisier than a complete revolution's. (A 4-sample partial
+/// at 0.05 rotations/s has a gain of 140.)
+pub const MAX_NOISE_GAIN: f64 = 3.0;
+
 /// Solves the 2×2 normal equations of `y = C cos φ + S sin φ`, with the
-/// data's sums from `stats` and the phase's from `weights`.
+/// data's sums from `stats` and the phase's from `weights`; `n` is the
+/// plan's samples per revolution.
 ///
-/// A partial revolution spanning little phase is ill-conditioned; the fit is
-/// then marked so (its determinant falls below 10⁻⁶ of a full revolution's).
-pub fn fit(stats: &RevStats, weights: &WeightSums, gain: f64) -> Fit {
+/// The fit is marked ill-conditioned when its noise gain exceeds
+/// [`MAX_NOISE_GAIN`] (a partial revolution spanning little phase).
+pub fn fit(stats: &RevStats, weights: &WeightSums, gain: f64, n: f64) -> Fit {
     let (scc, sss, scs) = (weights.cos2, weights.sin2, weights.cos_sin);
     let det = scc * sss - scs * scs;
-    let full = 0.25 * (scc + sss) * (scc + sss);
-    let conditioned = weights.count >= 4 && det > 1e-6 * full;
+    let conditioned = weights.count >= 4 && noise_gain(weights, n) <= MAX_NOISE_GAIN;
     let c = (stats.sum_y_cos * sss - stats.sum_y_sin * scs) / det;
     let s = (stats.sum_y_sin * scc - stats.sum_y_cos * scs) / det;
     let res = stats.sum_y2 - 2.0 * c * stats.sum_y_cos - 2.0 * s * stats.sum_y_sin
@@ -169,6 +242,7 @@ pub struct RowMaker<'a> {
     fs: f64,
     n: f64,
     period: f64,
+    omega_r: f64,
     earth_corrected: bool,
 }
 
@@ -188,6 +262,7 @@ impl<'a> RowMaker<'a> {
             fs: plan.sample_rate_hz(),
             n: plan.samples_per_revolution(),
             period: plan.period_s(),
+            omega_r,
             earth_corrected: site.is_some(),
         }
     }
@@ -199,16 +274,29 @@ impl<'a> RowMaker<'a> {
         let weights = self
             .table
             .weight_sums(rev, self.rotation.of(self.table, rev));
-        let f = fit(st, &weights, gain);
+        let f = fit(st, &weights, gain, self.n);
         let valid = st.is_valid() && f.conditioned;
         let nan_unless = |x: f64| if valid { x } else { f64::NAN };
         let pick =
             |q: usize, sign: f64, corr: f64| nan_unless((sign * st.picks[q] / gain + corr) * URAD);
+        let (cz, cx) = (f.c + dz, f.s + dx);
         RevolutionRow {
             gyro: self.gyro,
             revolution: rev.index,
             start_s: rev.phase_zero / self.fs,
             mid_s: (rev.phase_zero + self.n) / self.fs,
+            frame_rate_x_deg_h: nan_unless(-self.omega_r * cz * RAD_S_TO_DEG_H),
+            frame_rate_z_deg_h: nan_unless(self.omega_r * cx * RAD_S_TO_DEG_H),
+            // Filled by `uncertainty::annotate_gyro`, which needs the neighbours.
+            frame_rate_x_sigma_deg_h: f64::NAN,
+            frame_rate_z_sigma_deg_h: f64::NAN,
+            attitude_x_urad: f64::NAN,
+            attitude_z_urad: f64::NAN,
+            attitude_x_sigma_urad: f64::NAN,
+            attitude_z_sigma_urad: f64::NAN,
+            tilt_z_sigma_urad: f64::NAN,
+            tilt_x_sigma_urad: f64::NAN,
+            attitude_bridged: false,
             tilt_z_urad: nan_unless((f.c + dz) * URAD),
             tilt_x_urad: nan_unless((f.s + dx) * URAD),
             tilt_z_uncorrected_urad: nan_unless(f.c * URAD),
@@ -230,6 +318,23 @@ impl<'a> RowMaker<'a> {
             earth_corrected: self.earth_corrected,
         }
     }
+}
+
+/// The noise gain of a fit with the data-independent sums `w` against a
+/// complete revolution of `n` window starts (white noise: `√(λ_max(N⁻¹)·n/2)`).
+pub fn noise_gain(w: &WeightSums, n: f64) -> f64 {
+    let (a, b, c) = (w.cos2, w.sin2, w.cos_sin);
+    let det = a * b - c * c;
+    if det.is_nan() || det <= 0.0 {
+        return f64::INFINITY;
+    }
+    // The smallest eigenvalue of N = [[a, c], [c, b]].
+    let mid = 0.5 * (a + b);
+    let lambda_min = mid - (0.25 * (a - b) * (a - b) + c * c).sqrt();
+    if lambda_min.is_nan() || lambda_min <= 0.0 {
+        return f64::INFINITY;
+    }
+    (0.5 * n / lambda_min).sqrt()
 }
 
 impl MakeRow<RevolutionRow> for RowMaker<'_> {
@@ -339,18 +444,26 @@ impl RevolutionRow {
 /// Revolutions are matched by their phase-0 instants: the reverse revolution
 /// whose phase 0 lies nearest the forward one's (within half a period). Each
 /// gyro is evaluated at its own phases, so the phases need not agree.
+///
+/// `site` (when given) is removed from the frame rate columns; `omega_*`
+/// stay the total rate. The σ columns combine the two gyros' (independent)
+/// σ; the attitude integrates the frame rate over the matched revolutions
+/// ([`crate::uncertainty::integrate_attitude`]).
 pub fn pair_rows(
     pair: u32,
     forward: (&Plan, &[RevolutionRow]),
     reverse: (&Plan, &[RevolutionRow]),
+    site: Option<&Site>,
 ) -> Vec<PairRow> {
+    let (earth_x, earth_z) = site.map(earth::earth_rate_xz).unwrap_or((0.0, 0.0));
     let (fplan, frows) = forward;
     let (rplan, rrows) = reverse;
     let n = fplan.samples_per_revolution();
     let shift = ((fplan.first_phase_zero() - rplan.first_phase_zero()) / n).round() as i64;
     let w = fplan.omega_r().abs();
     let first_reverse = rrows.first().map_or(0, |r| r.revolution);
-    frows
+    let half_quadrature = |a: f64, b: f64| 0.5 * (a * a + b * b).sqrt();
+    let mut rows: Vec<PairRow> = frows
         .iter()
         .filter(|f| f.revolution >= 0 && f.complete)
         .filter_map(|f| {
@@ -372,24 +485,46 @@ pub fn pair_rows(
             let wz = w * (sf - sb) / 2.0;
             let lat = earth::latitude_deg(wz);
             let [az, az_alt] = earth::azimuth_candidates_deg(wx, lat);
+            // σ of C and S (rad) from the single gyros' columns.
+            let (sc, ss) = (
+                half_quadrature(f.tilt_z_sigma_urad, b.tilt_z_sigma_urad) / URAD,
+                half_quadrature(f.tilt_x_sigma_urad, b.tilt_x_sigma_urad) / URAD,
+            );
             Some(PairRow {
                 pair,
                 revolution: f.revolution,
                 time_s: 0.5 * (f.mid_s + b.mid_s),
+                frame_rate_x_deg_h: (wx - earth_x) * RAD_S_TO_DEG_H,
+                frame_rate_z_deg_h: (wz - earth_z) * RAD_S_TO_DEG_H,
+                frame_rate_x_sigma_deg_h: w * sc * RAD_S_TO_DEG_H,
+                frame_rate_z_sigma_deg_h: w * ss * RAD_S_TO_DEG_H,
+                attitude_x_urad: f64::NAN,
+                attitude_z_urad: f64::NAN,
+                attitude_x_sigma_urad: f64::NAN,
+                attitude_z_sigma_urad: f64::NAN,
                 tilt_z_urad: (cf + cb) / 2.0 * URAD,
                 tilt_x_urad: (sf + sb) / 2.0 * URAD,
+                tilt_z_sigma_urad: sc * URAD,
+                tilt_x_sigma_urad: ss * URAD,
                 omega_x_deg_h: wx * RAD_S_TO_DEG_H,
                 omega_z_deg_h: wz * RAD_S_TO_DEG_H,
                 latitude_deg: lat,
                 azimuth_deg: az,
                 azimuth_alt_deg: az_alt,
                 valid,
+                attitude_bridged: false,
             })
         })
-        .collect()
+        .collect();
+    uncertainty::integrate_attitude(
+        &mut rows,
+        fplan.period_s(),
+        uncertainty::neighbour_correlation(n),
+    );
+    rows
 }
 
-/// Mean, standard deviation and count of a set of values.
+/// Mean, standard deviation, count and the standard error of the mean.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
 pub struct Stat {
     /// Arithmetic mean (NaN when empty).
@@ -398,6 +533,10 @@ pub struct Stat {
     pub std: f64,
     /// Number of values.
     pub count: usize,
+    /// Standard error of the mean, accounting for the correlation between
+    /// neighbouring revolutions ([`crate::uncertainty::mean_sem`]; NaN with
+    /// fewer than 2 values).
+    pub sem: f64,
 }
 
 impl Stat {
@@ -411,9 +550,10 @@ impl Stat {
 }
 
 /// The [`Stat`] of each of `N` columns of the `rows` that `keep` accepts
-/// (each column's non-finite values skipped): two passes over the rows for
-/// all columns together, since at 5 M rows one pass per column costs more
-/// than computing the rows.
+/// (each column's non-finite values skipped; `rows` in revolution order,
+/// for the standard error): two passes over the rows for all columns
+/// together, since at 5 M rows one pass per column costs more than
+/// computing the rows.
 pub fn column_stats<R, const N: usize>(
     rows: &[R],
     keep: impl Fn(&R) -> bool,
@@ -430,14 +570,18 @@ pub fn column_stats<R, const N: usize>(
         }
     }
     let mean: [f64; N] = std::array::from_fn(|i| sum[i] / count[i] as f64);
+    let mut sem: [uncertainty::Sem; N] =
+        std::array::from_fn(|i| uncertainty::Sem::new(count[i], mean[i]));
     let mut dev = [0.0f64; N];
     for r in rows.iter().filter(|r| keep(r)) {
-        for ((d, m), x) in dev.iter_mut().zip(&mean).zip(columns(r)) {
+        for (((d, m), x), e) in dev.iter_mut().zip(&mean).zip(columns(r)).zip(&mut sem) {
             if x.is_finite() {
                 *d += (x - m) * (x - m);
+                e.push(x);
             }
         }
     }
+    let mut sem = sem.into_iter();
     std::array::from_fn(|i| Stat {
         mean: if count[i] == 0 { f64::NAN } else { mean[i] },
         std: if count[i] > 1 {
@@ -446,5 +590,6 @@ pub fn column_stats<R, const N: usize>(
             f64::NAN
         },
         count: count[i],
+        sem: sem.next().map_or(f64::NAN, uncertainty::Sem::finish),
     })
 }

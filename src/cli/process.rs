@@ -41,52 +41,56 @@ pub fn run(
     Ok(results)
 }
 
-/// The per-gyro and per-pair summary table.
+/// The per-gyro and per-pair summary table: each mean ± its standard
+/// error (correlation between revolutions included), then the spread.
 pub fn print_table(results: &Results) {
     let s = &results.summary;
-    let corrected = if s.earth_corrected {
-        "Earth-corrected"
+    let earth = if s.earth_corrected {
+        "Earth rate removed ([site])"
     } else {
-        "NOT Earth-corrected (no [site])"
+        "Earth rate included (no [site])"
     };
-    println!("single-gyro tilt, least squares, {corrected}; mean ± std over complete revolutions");
     println!(
-        "{:<10} {:>8} {:>6} {:>22} {:>22} {:>18}",
-        "gyro", "rot/s", "revs", "tilt_z_urad", "tilt_x_urad", "rate_offset_deg_h"
+        "single gyros: the frame's angular rate about x and z (°/h; {earth}), mean ± standard error over complete revolutions; std in brackets"
     );
+    println!(
+        "{:<10} {:>7} {:>6} {:>30} {:>30} {:>26}",
+        "gyro", "rot/s", "revs", "frame_rate_x_deg_h", "frame_rate_z_deg_h", "rate_offset_deg_h"
+    );
+    let cell = |st: &spinoff::solve::Stat, w: usize| {
+        format!("{:>w$.4} ± {:<7.4} [{:.3}]", st.mean, st.sem, st.std, w = w)
+    };
     for g in &s.gyros {
         println!(
-            "{:<10} {:>8} {:>6} {:>12.3} ± {:>7.3} {:>12.3} ± {:>7.3} {:>10.4} ± {:>6.4}",
+            "{:<10} {:>7} {:>6} {:>30} {:>30} {:>26}",
             g.name,
             g.rotation_hz,
             g.revolutions_complete,
-            g.tilt_z_urad.mean,
-            g.tilt_z_urad.std,
-            g.tilt_x_urad.mean,
-            g.tilt_x_urad.std,
-            g.rate_offset_deg_h.mean,
-            g.rate_offset_deg_h.std
+            cell(&g.frame_rate_x_deg_h, 10),
+            cell(&g.frame_rate_z_deg_h, 10),
+            cell(&g.rate_offset_deg_h, 8),
         );
     }
     if !s.pairs.is_empty() {
-        println!("counter-rotating pairs (Earth rate cancelled, no site data used)");
         println!(
-            "{:<16} {:>22} {:>22} {:>10} {:>10} {:>9} {:>16}",
-            "pair", "tilt_z_urad", "tilt_x_urad", "ωx °/h", "ωz °/h", "lat °", "azimuth ° (α|α')"
+            "counter-rotating pairs: the frame's total rate ωx, ωz (°/h, no site data used) and the north finding (±1σ)"
+        );
+        println!(
+            "{:<16} {:>30} {:>30} {:>18} {:>28}",
+            "pair", "omega_x_deg_h", "omega_z_deg_h", "latitude °", "azimuth ° (α | 180° − α)"
         );
         for p in &s.pairs {
+            let n = &p.north;
             println!(
-                "{:<16} {:>12.3} ± {:>7.3} {:>12.3} ± {:>7.3} {:>10.4} {:>10.4} {:>9.3} {:>7.1}|{:<7.1}",
+                "{:<16} {:>30} {:>30} {:>9.3} ± {:<6.3} {:>7.2} | {:<7.2} ± {:.2}",
                 format!("{}/{}", p.forward, p.reverse),
-                p.tilt_z_urad.mean,
-                p.tilt_z_urad.std,
-                p.tilt_x_urad.mean,
-                p.tilt_x_urad.std,
-                p.omega_x_deg_h.mean,
-                p.omega_z_deg_h.mean,
-                p.latitude_deg,
-                p.azimuth_candidates_deg[0],
-                p.azimuth_candidates_deg[1]
+                cell(&p.omega_x_deg_h, 10),
+                cell(&p.omega_z_deg_h, 10),
+                n.latitude_deg,
+                n.latitude_sigma_deg,
+                n.azimuth_candidates_deg[0],
+                n.azimuth_candidates_deg[1],
+                n.azimuth_sigma_deg,
             );
         }
     }

@@ -272,6 +272,10 @@ reverse = "rev<&>"
             valid,
             timing_ok: true,
             earth_corrected: false,
+            frame_rate_x_deg_h: v(-0.5),
+            frame_rate_z_deg_h: v(0.25),
+            attitude_x_urad: v(k as f64),
+            ..RevolutionRow::default()
         }
     }
 
@@ -288,6 +292,7 @@ reverse = "rev<&>"
             azimuth_deg: 10.0,
             azimuth_alt_deg: 170.0,
             valid: k % 7 != 3,
+            ..PairRow::default()
         }
     }
 
@@ -302,6 +307,12 @@ reverse = "rev<&>"
             revolutions_partial: rows.iter().filter(|r| !r.complete).count(),
             revolutions_invalid: rows.iter().filter(|r| !r.valid).count(),
             revolutions_timing_flagged: 0,
+            frame_rate_x_deg_h: Stat::of(good().map(|r| r.frame_rate_x_deg_h)),
+            frame_rate_z_deg_h: Stat::of(good().map(|r| r.frame_rate_z_deg_h)),
+            attitude_x_urad: 1.0,
+            attitude_z_urad: f64::NAN,
+            attitude_x_sigma_urad: 0.5,
+            attitude_z_sigma_urad: f64::NAN,
             tilt_z_urad: Stat::of(good().map(|r| r.tilt_z_urad)),
             tilt_x_urad: Stat::of(good().map(|r| r.tilt_x_urad)),
             tilt_z_uncorrected_urad: Stat::of(good().map(|r| r.tilt_z_uncorrected_urad)),
@@ -337,8 +348,14 @@ reverse = "rev<&>"
                 tilt_x_urad: Stat::of(pairs.iter().map(|p| p.tilt_x_urad)),
                 omega_x_deg_h: Stat::of(pairs.iter().map(|p| p.omega_x_deg_h)),
                 omega_z_deg_h: Stat::of(pairs.iter().map(|p| p.omega_z_deg_h)),
-                latitude_deg: f64::NAN,
-                azimuth_candidates_deg: [f64::INFINITY, 170.0],
+                frame_rate_x_deg_h: Stat::of(pairs.iter().map(|p| p.frame_rate_x_deg_h)),
+                frame_rate_z_deg_h: Stat::of(pairs.iter().map(|p| p.frame_rate_z_deg_h)),
+                north: crate::process::North {
+                    latitude_deg: f64::NAN,
+                    latitude_sigma_deg: 0.5,
+                    azimuth_candidates_deg: [f64::INFINITY, 170.0],
+                    azimuth_sigma_deg: f64::NAN,
+                },
             }],
             manifest,
             input_identity: "0123456789abcdef".into(),
@@ -413,7 +430,8 @@ reverse = "rev<&>"
         let lines: Vec<&str> = text.lines().collect();
         let header: Vec<&str> = lines[0].split(',').collect();
         assert_eq!(&header[..4], ["gyro", "gyro_name", "revolution", "start_s"]);
-        assert_eq!(header.len(), 20);
+        // The label column and the 30 of the row.
+        assert_eq!(header.len(), 31);
         assert_eq!(lines.len() - 1, r.rows.len());
         let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
         for (line, row) in lines[1..].iter().zip(&r.rows) {
@@ -433,15 +451,12 @@ reverse = "rev<&>"
 
         let pairs = fs::read_to_string(w.dir.join("pairs.csv")).unwrap();
         let mut plines = pairs.lines();
-        assert!(
-            plines
-                .next()
-                .unwrap()
-                .starts_with("pair,pair_name,revolution,time_s,tilt_z_urad")
-        );
+        let pheader = plines.next().unwrap();
+        assert!(pheader.starts_with("pair,pair_name,revolution,time_s,frame_rate_x_deg_h"));
+        let tilt = pheader.split(',').position(|h| h == "tilt_z_urad").unwrap();
         let first: Vec<&str> = plines.next().unwrap().split(',').collect();
         assert_eq!(first[1], "fwd/rev<&>");
-        assert_eq!(first[4].parse::<f64>().unwrap(), 100.5);
+        assert_eq!(first[tilt].parse::<f64>().unwrap(), 100.5);
         assert_eq!(pairs.lines().count() - 1, r.pairs.len());
     }
 

@@ -99,8 +99,18 @@ impl Record for RevolutionRow {
         ("revolution", Kind::I64),
         ("start_s", Kind::F64),
         ("mid_s", Kind::F64),
+        ("frame_rate_x_deg_h", Kind::F64),
+        ("frame_rate_z_deg_h", Kind::F64),
+        ("frame_rate_x_sigma_deg_h", Kind::F64),
+        ("frame_rate_z_sigma_deg_h", Kind::F64),
+        ("attitude_x_urad", Kind::F64),
+        ("attitude_z_urad", Kind::F64),
+        ("attitude_x_sigma_urad", Kind::F64),
+        ("attitude_z_sigma_urad", Kind::F64),
         ("tilt_z_urad", Kind::F64),
         ("tilt_x_urad", Kind::F64),
+        ("tilt_z_sigma_urad", Kind::F64),
+        ("tilt_x_sigma_urad", Kind::F64),
         ("tilt_z_uncorrected_urad", Kind::F64),
         ("tilt_x_uncorrected_urad", Kind::F64),
         ("tilt_z_q0_urad", Kind::F64),
@@ -114,6 +124,7 @@ impl Record for RevolutionRow {
         ("valid", Kind::Bool),
         ("timing_ok", Kind::Bool),
         ("earth_corrected", Kind::Bool),
+        ("attitude_bridged", Kind::Bool),
     ];
     const LABEL_COLUMN: &'static str = "gyro_name";
 
@@ -128,8 +139,18 @@ impl Record for RevolutionRow {
         for x in [
             self.start_s,
             self.mid_s,
+            self.frame_rate_x_deg_h,
+            self.frame_rate_z_deg_h,
+            self.frame_rate_x_sigma_deg_h,
+            self.frame_rate_z_sigma_deg_h,
+            self.attitude_x_urad,
+            self.attitude_z_urad,
+            self.attitude_x_sigma_urad,
+            self.attitude_z_sigma_urad,
             self.tilt_z_urad,
             self.tilt_x_urad,
+            self.tilt_z_sigma_urad,
+            self.tilt_x_sigma_urad,
             self.tilt_z_uncorrected_urad,
             self.tilt_x_uncorrected_urad,
             self.tilt_z_q0_urad,
@@ -146,6 +167,7 @@ impl Record for RevolutionRow {
         f(Value::Bool(self.valid));
         f(Value::Bool(self.timing_ok));
         f(Value::Bool(self.earth_corrected));
+        f(Value::Bool(self.attitude_bridged));
     }
 }
 
@@ -154,14 +176,25 @@ impl Record for PairRow {
         ("pair", Kind::U32),
         ("revolution", Kind::I64),
         ("time_s", Kind::F64),
+        ("frame_rate_x_deg_h", Kind::F64),
+        ("frame_rate_z_deg_h", Kind::F64),
+        ("frame_rate_x_sigma_deg_h", Kind::F64),
+        ("frame_rate_z_sigma_deg_h", Kind::F64),
+        ("attitude_x_urad", Kind::F64),
+        ("attitude_z_urad", Kind::F64),
+        ("attitude_x_sigma_urad", Kind::F64),
+        ("attitude_z_sigma_urad", Kind::F64),
         ("tilt_z_urad", Kind::F64),
         ("tilt_x_urad", Kind::F64),
+        ("tilt_z_sigma_urad", Kind::F64),
+        ("tilt_x_sigma_urad", Kind::F64),
         ("omega_x_deg_h", Kind::F64),
         ("omega_z_deg_h", Kind::F64),
         ("latitude_deg", Kind::F64),
         ("azimuth_deg", Kind::F64),
         ("azimuth_alt_deg", Kind::F64),
         ("valid", Kind::Bool),
+        ("attitude_bridged", Kind::Bool),
     ];
     const LABEL_COLUMN: &'static str = "pair_name";
 
@@ -175,8 +208,18 @@ impl Record for PairRow {
         f(Value::I64(self.revolution));
         for x in [
             self.time_s,
+            self.frame_rate_x_deg_h,
+            self.frame_rate_z_deg_h,
+            self.frame_rate_x_sigma_deg_h,
+            self.frame_rate_z_sigma_deg_h,
+            self.attitude_x_urad,
+            self.attitude_z_urad,
+            self.attitude_x_sigma_urad,
+            self.attitude_z_sigma_urad,
             self.tilt_z_urad,
             self.tilt_x_urad,
+            self.tilt_z_sigma_urad,
+            self.tilt_x_sigma_urad,
             self.omega_x_deg_h,
             self.omega_z_deg_h,
             self.latitude_deg,
@@ -186,6 +229,7 @@ impl Record for PairRow {
             f(Value::F64(x));
         }
         f(Value::Bool(self.valid));
+        f(Value::Bool(self.attitude_bridged));
     }
 }
 
@@ -382,6 +426,10 @@ mod tests {
             valid: k % 3 != 0,
             timing_ok: k % 5 != 0,
             earth_corrected: true,
+            frame_rate_x_deg_h: 0.25,
+            attitude_x_urad: -3.0,
+            attitude_bridged: k % 7 == 0,
+            ..RevolutionRow::default()
         }
     }
 
@@ -430,8 +478,10 @@ mod tests {
             azimuth_deg: 7.0,
             azimuth_alt_deg: 8.0,
             valid: true,
+            ..PairRow::default()
         });
-        assert_eq!(record_size::<RevolutionRow>(), 4 + 8 + 12 * 8 + 4 + 4);
+        // gyro, revolution, 22 f64 columns, samples, 5 flags.
+        assert_eq!(record_size::<RevolutionRow>(), 4 + 8 + 22 * 8 + 4 + 5);
         assert!(
             npy_descr::<RevolutionRow>()
                 .starts_with("[('gyro', '<u4'), ('revolution', '<i8'), ('start_s', '<f8')")
@@ -446,7 +496,7 @@ mod tests {
         let line = String::from_utf8(out).unwrap();
         assert_eq!(
             line,
-            "1,\"b,\"\"c\"\"\",3,6.0,8.0,10.003,-5.5,12.25,NaN,1e-300,inf,-inf,-0.0,1.5e20,0.1,200,1,0,1,1\n"
+            "1,\"b,\"\"c\"\"\",3,6.0,8.0,0.25,0.0,0.0,0.0,-3.0,0.0,0.0,0.0,10.003,-5.5,0.0,0.0,12.25,NaN,1e-300,inf,-inf,-0.0,1.5e20,0.1,200,1,0,1,1,0\n"
         );
         assert_eq!(
             csv_header::<RevolutionRow>()

@@ -95,10 +95,13 @@ fn gap_duplicate_and_jitter_flag_exactly_the_revolutions_that_span_them() {
                     flagged += 1;
                     assert!(!row.valid && row.tilt_z_urad.is_nan());
                 } else {
-                    // Unchanged, bit for bit (NaN picks included): the timestamps only flag.
+                    // Unchanged, bit for bit (NaN picks included): the
+                    // timestamps only flag. (The σ and attitude columns pool
+                    // neighbouring revolutions, some of which are now
+                    // flagged, so they are compared without those.)
                     assert_eq!(
-                        format!("{row:?}"),
-                        format!("{b:?}"),
+                        format!("{:?}", own_columns(row)),
+                        format!("{:?}", own_columns(b)),
                         "{encoding}: gyro {g} rev {}",
                         rev.index
                     );
@@ -164,5 +167,22 @@ fn timestamps_that_do_not_fit_are_refused() {
             err.contains("t.npy") && err.contains(needle),
             "{name}: {err}"
         );
+    }
+}
+
+/// A row without the columns that depend on its neighbours (the pooled σ,
+/// the integrated attitude).
+fn own_columns(r: &spinoff::solve::RevolutionRow) -> spinoff::solve::RevolutionRow {
+    spinoff::solve::RevolutionRow {
+        frame_rate_x_sigma_deg_h: 0.0,
+        frame_rate_z_sigma_deg_h: 0.0,
+        tilt_z_sigma_urad: 0.0,
+        tilt_x_sigma_urad: 0.0,
+        attitude_x_urad: 0.0,
+        attitude_z_urad: 0.0,
+        attitude_x_sigma_urad: 0.0,
+        attitude_z_sigma_urad: 0.0,
+        attitude_bridged: false,
+        ..*r
     }
 }

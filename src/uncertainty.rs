@@ -1,0 +1,529 @@
+//! Honest uncertainties: the per-revolution 1σ of the fit, the orientation
+//! change integrated from the frame rate, and the standard error of a mean
+//! over correlated revolutions (METHOD §7, §9).
+//!
+//! # Per-revolution σ: the noise model
+//! The σ of a revolution's C and S assumes **angle random walk** (white rate
+//! noise of density N, the dominant noise of every gyro over one
+//! revolution). Under ARW, y = D/4 at window starts `i` and `j` has the
+//! covariance `N²Δt·g(|i − j|)/16` with `g(m) = 2h − 3m` for `m ≤ h`,
+//! `m − 2h` for `h ≤ m ≤ 2h`, 0 beyond (D is a second difference of a
+//! Brownian angle). From it, exactly for each revolution's geometry:
+//! `Var C`, `Var S` of the least-squares weights, the expected residual
+//! `E[r²]`, and the correlation of neighbouring revolutions (they share
+//! half their data). For a complete revolution `σ(C) = 0.178·N·√T`,
+//! `σ(S) = 0.210·N·√T` (S's weights peak mid-revolution, where the two
+//! lags' windows overlap least; METHOD §7 gives 0.178 for both), and
+//! `σ(C) = 1.137·r` (r the fit residual); ρ(C_k, C_k+1) = 0.30.
+//!
+//! N² is estimated from the residuals themselves — each valid revolution's
+//! `r²/E[r²]`, pooled over it and its [`POOL`] neighbours on either side
+//! (one revolution's residual has only a few degrees of freedom: y is
+//! smooth over a revolution) — and scaled to each revolution's own
+//! `Var C`, `Var S`. Where white angle noise (quantisation, readout)
+//! dominates instead, this σ is conservative: the same residual then means
+//! a smaller σ (×0.27 at 50 samples per revolution, ×0.04 at 2000).
+//!
+//! # Orientation change (attitude)
+//! `attitude(k) = Σ_{j ≤ k} Ω(j)·T` over the revolutions since the first
+//! valid one: the frame's rotation from `mid_s − T/2` of the first valid
+//! revolution to `mid_s + T/2` of revolution k (each revolution's estimate
+//! is the mean rate over its windows, centred at `mid_s`). An invalid or
+//! missing revolution is bridged with the mean rate of the nearest valid
+//! revolutions before and after it, and every row from the first bridge on
+//! is flagged (`attitude_bridged`). Its σ adds the revolutions' variances
+//! and the ARW covariance of neighbours: it random-walks.
+//!
+//! # Standard error of a mean
+//! [`mean_sem`]: non-overlapping batch means over ⌊√K⌋ batches of ⌊√K⌋
+//! revolutions (robust to the correlation of neighbours and to slow drifts
+//! longer than a revolution), and for fewer than 25 values the lag-1
+//! autocorrelation correction `std/√K·√(1 + 2ρ₁)`. Never `std/√K` alone.
+
+use crate::earth::RAD_S_TO_DEG_H;
+use crate::plan::{Plan, Revolution};
+use crate::solve::RevolutionRow;
+
+/// Revolutions on either side whose residuals are pooled with a revolution's own.
+pub const POOL: usize = 8;
+
+/// Window starts above which the ARW kernel is evaluated on a scaled grid
+/// (its results converge like 1/n²: at 256 they are within 3·10⁻⁴ of the limit).
+const MAX_EXACT: usize = 256;
+
+/// The ARW noise of one revolution's fit, per unit `N²·Δt` (N in rad/√s,
+/// Δt the sample interval).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FitNoise {
+    /// `Var C`.
+    pub var_c: f64,
+    /// `Var S`.
+    pub var_s: f64,
+    /// The expected mean square residual `E[r²]`.
+    pub residual2: f64,
+}
+
+/// The ARW kernel `g(m)` of D between window starts `m` apart (lag `h` in
+/// samples, fractional allowed), in units of `N²Δt`.
+fn kernel(m: f64, h: f64) -> f64 {
+    if m <= h {
+        2.0 * h - 3.0 * m
+    } else if m <= 2.0 * h {
+        m - 2.0 * h
+    } else {
+        0.0
+    }
+}
+
+/// The least-squares weights `(a_C, a_S)` of `m` window starts at phases
+/// `φ_i = ω·(i + offset)`.
+fn weights(m: usize, omega: f64, offset: f64) -> (Vec<f64>, Vec<f64>) {
+    let (mut cc, mut ss, mut cs) = (0.0, 0.0, 0.0);
+    let trig: Vec<(f64, f64)> = (0..m)
+        .map(|i| {
+            let (s, c) = (omega * (i as f64 + offset)).sin_cos();
+            cc += c * c;
+            ss += s * s;
+            cs += c * s;
+            (c, s)
+        })
+        .collect();
+    let det = cc * ss - cs * cs;
+    trig.iter()
+        .map(|&(c, s)| ((ss * c - cs * s) / det, (cc * s - cs * c) / det))
+        .unzip()
+}
+
+/// [`FitNoise`] of `m` window starts of a revolution of `n` samples whose
+/// first window start is `offset` samples after its phase 0.
+pub fn fit_noise(m: usize, n: f64, offset: f64) -> FitNoise {
+    if m > MAX_EXACT {
+        // Same phase coverage on a coarser grid; the kernel scales with the
+        // lag, so per unit N²·Δt the variances scale with n/n'.
+        let scale = m as f64 / MAX_EXACT as f64;
+        let f = fit_noise(MAX_EXACT, n / scale, offset / scale);
+        return FitNoise {
+            var_c: f.var_c * scale,
+            var_s: f.var_s * scale,
+            residual2: f.residual2 * scale,
+        };
+    }
+    let h = n / 2.0;
+    let omega = std::f64::consts::TAU / n;
+    let (a_c, a_s) = weights(m, omega, offset);
+    // g·a for both weight vectors (y's covariance is g/16).
+    let g = |i: usize, j: usize| kernel((i as f64 - j as f64).abs(), h) / 16.0;
+    let (mut gc, mut gs) = (vec![0.0; m], vec![0.0; m]);
+    for i in 0..m {
+        for j in 0..m {
+            let k = g(i, j);
+            gc[i] += k * a_c[j];
+            gs[i] += k * a_s[j];
+        }
+    }
+    let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
+    let var_c = dot(&a_c, &gc);
+    let var_s = dot(&a_s, &gs);
+    // E[m·r²] = tr(G) − tr(P G), P = X A the fit's projection:
+    // tr(P G) = Σ_i (c_i·(G a_C)_i + s_i·(G a_S)_i).
+    let trace_g = m as f64 * g(0, 0);
+    let trace_pg: f64 = (0..m)
+        .map(|i| {
+            let (s, c) = (omega * (i as f64 + offset)).sin_cos();
+            c * gc[i] + s * gs[i]
+        })
+        .sum();
+    FitNoise {
+        var_c,
+        var_s,
+        residual2: (trace_g - trace_pg) / m as f64,
+    }
+}
+
+/// The correlation of C (and of S) between two consecutive complete
+/// revolutions of `n` samples under ARW (≈ 0.30).
+pub fn neighbour_correlation(n: f64) -> f64 {
+    let m = (n.round() as usize).clamp(4, MAX_EXACT);
+    let n = if n.round() as usize > MAX_EXACT {
+        MAX_EXACT as f64
+    } else {
+        n
+    };
+    let h = n / 2.0;
+    let omega = std::f64::consts::TAU / n;
+    let (a, _) = weights(m, omega, 0.0);
+    let mut cov = 0.0;
+    let mut var = 0.0;
+    for i in 0..m {
+        for j in 0..m {
+            var += a[i] * a[j] * kernel((i as f64 - j as f64).abs(), h);
+            cov += a[i] * a[j] * kernel((i as f64 + n - j as f64).abs(), h);
+        }
+    }
+    cov / var
+}
+
+/// The geometry of every revolution of `plan`: its ARW [`FitNoise`]
+/// (computed once for the complete revolutions, which share it).
+pub fn plan_noise(plan: &Plan) -> impl Fn(&Revolution) -> FitNoise + '_ {
+    let n = plan.samples_per_revolution();
+    let full = fit_noise(n.round().max(4.0) as usize, n, 0.0);
+    move |rev: &Revolution| {
+        let m = rev.end - rev.start;
+        if rev.complete {
+            full
+        } else {
+            fit_noise(m.max(1), n, rev.start as f64 - rev.phase_zero)
+        }
+    }
+}
+
+/// Fills one gyro's σ and attitude columns (module docs), given its rows
+/// (in revolution order, as the solve made them) and plan. `omega_r` is the
+/// signed turntable rate (rad/s).
+pub fn annotate_gyro(rows: &mut [RevolutionRow], plan: &Plan) {
+    let noise = plan_noise(plan);
+    let revs = plan.revolutions();
+    debug_assert_eq!(rows.len(), revs.len());
+    let fits: Vec<FitNoise> = revs.iter().map(|r| noise(&r)).collect();
+    // N²Δt estimates from each valid revolution's residual.
+    let est: Vec<Option<f64>> = rows
+        .iter()
+        .zip(&fits)
+        .map(|(r, f)| {
+            let res = r.residual_urad * 1e-6;
+            (r.valid && res.is_finite() && f.residual2 > 0.0).then(|| res * res / f.residual2)
+        })
+        .collect();
+    let w = plan.omega_r().abs() * RAD_S_TO_DEG_H;
+    for (k, row) in rows.iter_mut().enumerate() {
+        let lo = k.saturating_sub(POOL);
+        let hi = (k + POOL + 1).min(est.len());
+        let pooled: Vec<f64> = est[lo..hi].iter().flatten().copied().collect();
+        let n2 = if row.valid && !pooled.is_empty() {
+            pooled.iter().sum::<f64>() / pooled.len() as f64
+        } else {
+            f64::NAN
+        };
+        let (sc, ss) = ((n2 * fits[k].var_c).sqrt(), (n2 * fits[k].var_s).sqrt());
+        row.tilt_z_sigma_urad = sc * 1e6;
+        row.tilt_x_sigma_urad = ss * 1e6;
+        row.frame_rate_x_sigma_deg_h = sc * w;
+        row.frame_rate_z_sigma_deg_h = ss * w;
+    }
+    integrate_attitude(
+        rows,
+        plan.period_s(),
+        neighbour_correlation(plan.samples_per_revolution()),
+    );
+}
+
+/// One revolution's frame rate and its σ about one axis, as the attitude
+/// integration reads them.
+pub trait RateRow {
+    /// Whether the row's numbers are usable.
+    fn usable(&self) -> bool;
+    /// `[rate_x, rate_z]`, °/h, and their σ.
+    fn rates(&self) -> ([f64; 2], [f64; 2]);
+    /// Writes the attitude `[x, z]` (µrad), its σ and the bridge flag.
+    fn set_attitude(&mut self, attitude: [f64; 2], sigma: [f64; 2], bridged: bool);
+}
+
+impl RateRow for RevolutionRow {
+    fn usable(&self) -> bool {
+        self.valid && self.complete
+    }
+    fn rates(&self) -> ([f64; 2], [f64; 2]) {
+        (
+            [self.frame_rate_x_deg_h, self.frame_rate_z_deg_h],
+            [self.frame_rate_x_sigma_deg_h, self.frame_rate_z_sigma_deg_h],
+        )
+    }
+    fn set_attitude(&mut self, attitude: [f64; 2], sigma: [f64; 2], bridged: bool) {
+        [self.attitude_x_urad, self.attitude_z_urad] = attitude;
+        [self.attitude_x_sigma_urad, self.attitude_z_sigma_urad] = sigma;
+        self.attitude_bridged = bridged;
+    }
+}
+
+impl RateRow for crate::solve::PairRow {
+    fn usable(&self) -> bool {
+        self.valid
+    }
+    fn rates(&self) -> ([f64; 2], [f64; 2]) {
+        (
+            [self.frame_rate_x_deg_h, self.frame_rate_z_deg_h],
+            [self.frame_rate_x_sigma_deg_h, self.frame_rate_z_sigma_deg_h],
+        )
+    }
+    fn set_attitude(&mut self, attitude: [f64; 2], sigma: [f64; 2], bridged: bool) {
+        [self.attitude_x_urad, self.attitude_z_urad] = attitude;
+        [self.attitude_x_sigma_urad, self.attitude_z_sigma_urad] = sigma;
+        self.attitude_bridged = bridged;
+    }
+}
+
+/// The running integral of the frame rate over `rows` (module docs):
+/// `period_s` per revolution, `rho` the correlation of neighbouring
+/// revolutions' rates. Rows before the first usable one get NaN.
+pub fn integrate_attitude<R: RateRow>(rows: &mut [R], period_s: f64, rho: f64) {
+    let Some(first) = rows.iter().position(R::usable) else {
+        for r in rows.iter_mut() {
+            r.set_attitude([f64::NAN; 2], [f64::NAN; 2], false);
+        }
+        return;
+    };
+    // The nearest usable rates after each position, for bridging.
+    let mut next: Vec<Option<([f64; 2], [f64; 2])>> = vec![None; rows.len() + 1];
+    for k in (0..rows.len()).rev() {
+        next[k] = if rows[k].usable() {
+            Some(rows[k].rates())
+        } else {
+            next[k + 1]
+        };
+    }
+    let to_urad = period_s / RAD_S_TO_DEG_H * 1e6;
+    let mut att = [0.0f64; 2];
+    let mut var = [0.0f64; 2];
+    let mut last_sigma: Option<[f64; 2]> = None;
+    let mut prev: Option<([f64; 2], [f64; 2])> = None;
+    let mut bridged = false;
+    for k in 0..rows.len() {
+        if k < first {
+            rows[k].set_attitude([f64::NAN; 2], [f64::NAN; 2], false);
+            continue;
+        }
+        let own = rows[k].usable().then(|| rows[k].rates());
+        let (rate, sigma) = match own {
+            Some(r) => r,
+            None => {
+                bridged = true;
+                match (prev, next[k + 1]) {
+                    (Some(a), Some(b)) => (
+                        [0.5 * (a.0[0] + b.0[0]), 0.5 * (a.0[1] + b.0[1])],
+                        [a.1[0].max(b.1[0]), a.1[1].max(b.1[1])],
+                    ),
+                    (Some(a), None) | (None, Some(a)) => a,
+                    (None, None) => ([f64::NAN; 2], [f64::NAN; 2]),
+                }
+            }
+        };
+        for a in 0..2 {
+            att[a] += rate[a] * to_urad;
+            let s = sigma[a] * to_urad;
+            let cross = last_sigma.map_or(0.0, |l| 2.0 * rho * l[a] * to_urad * s);
+            var[a] += s * s + cross;
+        }
+        last_sigma = Some(sigma);
+        if own.is_some() {
+            prev = own;
+        }
+        rows[k].set_attitude(att, [var[0].sqrt(), var[1].sqrt()], bridged);
+    }
+}
+
+/// The standard error of the mean of `values` (in order; non-finite ones
+/// skipped), accounting for correlation between neighbours (module docs).
+/// NaN for fewer than 2 values.
+pub fn mean_sem(values: &[f64]) -> f64 {
+    let v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).collect();
+    let k = v.len();
+    if k < 2 {
+        return f64::NAN;
+    }
+    let mean = v.iter().sum::<f64>() / k as f64;
+    let mut sem = Sem::new(k, mean);
+    for &x in &v {
+        sem.push(x);
+    }
+    sem.finish()
+}
+
+/// [`mean_sem`] in one streaming pass over values whose count and mean are
+/// known (the second pass of a two-pass mean and standard deviation): memory
+/// grows as √K, not K.
+#[derive(Clone, Debug)]
+pub struct Sem {
+    k: usize,
+    mean: f64,
+    /// Values per batch (0: the lag-1 form, for K < 25).
+    b: usize,
+    batch_sum: f64,
+    batch_n: usize,
+    means: Vec<f64>,
+    prev: Option<f64>,
+    lag1: f64,
+    dev2: f64,
+}
+
+impl Sem {
+    /// For `k` values of mean `mean`.
+    pub fn new(k: usize, mean: f64) -> Sem {
+        let b = if k < 25 {
+            0
+        } else {
+            (k as f64).sqrt().floor() as usize
+        };
+        Sem {
+            k,
+            mean,
+            b,
+            batch_sum: 0.0,
+            batch_n: 0,
+            means: Vec::with_capacity(k.checked_div(b).unwrap_or(0)),
+            prev: None,
+            lag1: 0.0,
+            dev2: 0.0,
+        }
+    }
+
+    /// The next value (finite), in order.
+    pub fn push(&mut self, x: f64) {
+        let d = x - self.mean;
+        self.dev2 += d * d;
+        if self.b == 0 {
+            if let Some(p) = self.prev {
+                self.lag1 += p * d;
+            }
+            self.prev = Some(d);
+        } else {
+            self.batch_sum += x;
+            self.batch_n += 1;
+            if self.batch_n == self.b {
+                self.means.push(self.batch_sum / self.b as f64);
+                self.batch_sum = 0.0;
+                self.batch_n = 0;
+            }
+        }
+    }
+
+    /// The standard error (NaN for fewer than 2 values).
+    pub fn finish(self) -> f64 {
+        let k = self.k;
+        if k < 2 {
+            return f64::NAN;
+        }
+        let var = self.dev2 / (k - 1) as f64;
+        if self.b == 0 {
+            let rho1 = if var > 0.0 {
+                (self.lag1 / (k - 1) as f64 / var).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            return (var / k as f64 * (1.0 + 2.0 * rho1)).sqrt();
+        }
+        let batches = self.means.len();
+        let m = self.means.iter().sum::<f64>() / batches as f64;
+        let var_means =
+            self.means.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (batches - 1) as f64;
+        // The batch means' variance is that of a mean of b values; the mean
+        // of all K is one of K/b of them.
+        (var_means * self.b as f64 / k as f64).sqrt()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Monte Carlo of the ARW model itself: Brownian θ (unit increments),
+    /// y = D/4 at `m` window starts, the least-squares C and S, against
+    /// [`fit_noise`]. With R = 4000 Gaussian runs the relative standard error
+    /// of a mean square (a variance) is √(2/R) = 2.2 %, so 8 % is 3.5σ; the
+    /// mean square residual pools several degrees of freedom per run and
+    /// errs less.
+    fn monte_carlo(m: usize, n: usize, offset: f64) -> (f64, f64, f64) {
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, StandardNormal};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7 + m as u64);
+        let h = n / 2;
+        let omega = std::f64::consts::TAU / n as f64;
+        let (a_c, a_s) = weights(m, omega, offset);
+        let runs = 4000;
+        let (mut vc, mut vs, mut r2) = (0.0, 0.0, 0.0);
+        let mut theta = vec![0.0f64; m + 2 * h];
+        for _ in 0..runs {
+            for k in 1..theta.len() {
+                let e: f64 = StandardNormal.sample(&mut rng);
+                theta[k] = theta[k - 1] + e;
+            }
+            let y: Vec<f64> = (0..m)
+                .map(|i| (theta[i + 2 * h] - 2.0 * theta[i + h] + theta[i]) / 4.0)
+                .collect();
+            let c: f64 = y.iter().zip(&a_c).map(|(y, a)| y * a).sum();
+            let s: f64 = y.iter().zip(&a_s).map(|(y, a)| y * a).sum();
+            vc += c * c;
+            vs += s * s;
+            r2 += (0..m)
+                .map(|i| {
+                    let (sn, cs) = (omega * (i as f64 + offset)).sin_cos();
+                    (y[i] - c * cs - s * sn).powi(2)
+                })
+                .sum::<f64>()
+                / m as f64;
+        }
+        let r = runs as f64;
+        (vc / r, vs / r, r2 / r)
+    }
+
+    #[test]
+    fn the_arw_kernel_matches_a_simulation() {
+        for (m, n, offset) in [(50, 50, 0.0), (12, 50, 3.0), (64, 64, 0.0)] {
+            let f = fit_noise(m, n as f64, offset);
+            let (vc, vs, r2) = monte_carlo(m, n, offset);
+            for (name, model, sim) in [
+                ("Var C", f.var_c, vc),
+                ("Var S", f.var_s, vs),
+                ("E r²", f.residual2, r2),
+            ] {
+                // Variances: twice the relative error of a standard deviation.
+                assert!(
+                    (model / sim - 1.0).abs() < 0.08,
+                    "m {m}, n {n}: {name} model {model} vs simulated {sim}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn arw_constants_of_a_complete_revolution() {
+        // METHOD §7: σ(C) = 0.178·N·√T (T = n·Δt; here per unit N²Δt). S,
+        // whose weights peak mid-revolution, comes out 0.210·N·√T for a
+        // revolution that starts at phase 0 (METHOD says 0.178 for both;
+        // the simulation above agrees with 0.210). The residual ratio
+        // σ(C)/r = 1.137, and ρ(C_k, C_k+1) = 0.30.
+        for n in [50.0, 200.0, 2000.0, 20000.0] {
+            let f = fit_noise(n as usize, n, 0.0);
+            let (sc, ss) = ((f.var_c / n).sqrt(), (f.var_s / n).sqrt());
+            assert!((sc - 0.178).abs() < 1e-3, "n {n}: σ(C) {sc}");
+            assert!((ss - 0.2106).abs() < 2e-3, "n {n}: σ(S) {ss}");
+            let k = (f.var_c / f.residual2).sqrt();
+            assert!((k - 1.137).abs() < 3e-3, "n {n}: k {k}");
+        }
+        let rho = neighbour_correlation(50.0);
+        assert!((rho - 0.30).abs() < 0.02, "ρ {rho}");
+    }
+
+    #[test]
+    fn batch_means_see_the_correlation_that_std_over_root_k_misses() {
+        // An AR(1) series with ρ = 0.9: the SEM is √((1+ρ)/(1−ρ)) = 4.4×
+        // std/√K. Deterministic pseudo-noise, 10⁴ values.
+        let mut x = 0.0f64;
+        let mut state = 12345u64;
+        let v: Vec<f64> = (0..10_000)
+            .map(|_| {
+                state = state
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                let u = (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
+                x = 0.9 * x + u;
+                x
+            })
+            .collect();
+        let mean = v.iter().sum::<f64>() / v.len() as f64;
+        let std = (v.iter().map(|a| (a - mean).powi(2)).sum::<f64>() / (v.len() - 1) as f64).sqrt();
+        let naive = std / (v.len() as f64).sqrt();
+        let ratio = mean_sem(&v) / naive;
+        assert!((3.0..6.0).contains(&ratio), "SEM / naive = {ratio}");
+    }
+}
