@@ -97,22 +97,13 @@ impl Recording {
 
     /// The view of gyro `index`.
     pub fn channel(&self, index: usize) -> Result<Channel<'_>> {
-        let samples = self.npy.samples()?;
-        let gyros = self.gyros();
-        let (offset, stride) = match self.memory_layout {
-            Layout::GyroMajor => (index * self.samples_per_gyro, 1),
-            Layout::SampleMajor => (index, gyros),
-        };
-        Ok(Channel {
+        Ok(Channel::strided(
+            self.npy.samples()?,
+            &self.manifest,
+            self.memory_layout,
             index,
-            samples,
-            offset,
-            stride,
-            len: self.samples_per_gyro,
-            quantity: self.manifest.quantity,
-            scale_to_rad: self.manifest.scale_to_rad(),
-            wrap: self.manifest.wrap,
-        })
+            self.samples_per_gyro,
+        ))
     }
 }
 
@@ -138,6 +129,33 @@ pub struct Channel<'a> {
 }
 
 impl<'a> Channel<'a> {
+    /// Gyro `index` of an array that holds `len` samples of each of
+    /// `manifest`'s gyros, stored in `layout` (the layout in memory, which
+    /// for a Fortran-order file is not the manifest's), read as `manifest`
+    /// says (quantity, scale, wrap).
+    pub fn strided(
+        samples: Samples<'a>,
+        manifest: &Manifest,
+        layout: Layout,
+        index: usize,
+        len: usize,
+    ) -> Self {
+        let (offset, stride) = match layout {
+            Layout::GyroMajor => (index * len, 1),
+            Layout::SampleMajor => (index, manifest.gyro.len()),
+        };
+        Channel {
+            index,
+            samples,
+            offset,
+            stride,
+            len,
+            quantity: manifest.quantity,
+            scale_to_rad: manifest.scale_to_rad(),
+            wrap: manifest.wrap,
+        }
+    }
+
     /// A contiguous channel over `samples` (tests, benches, the simulator).
     pub fn contiguous(
         samples: Samples<'a>,

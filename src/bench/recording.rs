@@ -64,20 +64,13 @@ impl Synthetic {
         let g = self.manifest.gyro.len();
         (0..g)
             .map(|k| {
-                let (offset, stride) = match self.manifest.layout {
-                    Layout::GyroMajor => (k * self.samples, 1),
-                    Layout::SampleMajor => (k, g),
-                };
-                crate::recording::Channel {
-                    index: k,
-                    samples: self.data.samples(),
-                    offset,
-                    stride,
-                    len: self.samples,
-                    quantity: self.manifest.quantity,
-                    scale_to_rad: self.manifest.scale_to_rad(),
-                    wrap: self.manifest.wrap,
-                }
+                crate::recording::Channel::strided(
+                    self.data.samples(),
+                    &self.manifest,
+                    self.manifest.layout,
+                    k,
+                    self.samples,
+                )
             })
             .collect()
     }
