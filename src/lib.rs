@@ -16,7 +16,7 @@ pub mod batch;
 pub mod bench;
 pub mod earth;
 pub mod error;
-
+pub mod identity;
 pub mod import;
 pub mod manifest;
 pub mod memory;

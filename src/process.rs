@@ -8,6 +8,8 @@ use serde::Serialize;
 
 use crate::backend::Engine;
 use crate::error::{Error, Result};
+use crate::identity;
+pub use crate::identity::Fnv64;
 use crate::manifest::Manifest;
 use crate::plan::Plan;
 use crate::progress::Progress;
@@ -41,8 +43,9 @@ pub struct Summary {
     pub data_path: PathBuf,
     /// The manifest's content.
     pub manifest: Manifest,
-    /// FNV-1a 64 of the manifest text, the data file's size and modification
-    /// time (hex): identifies the inputs so a re-run can be skipped.
+    /// FNV-1a 64 of the manifest text and each input file's size and
+    /// modification time, the data file's and, when the manifest names one,
+    /// the timestamps file's (hex; [`identity::fnv1a64`]).
     pub input_identity: String,
     /// Backend that ran.
     pub backend: String,
@@ -322,44 +325,14 @@ fn gyro_summary(g: &crate::manifest::GyroEntry, plan: &Plan, rs: &[RevolutionRow
     }
 }
 
-/// FNV-1a 64 over the manifest text and the data file's size and mtime.
+/// `summary.json`'s `input_identity`: the manifest's bytes and its input
+/// files (data, and timestamps when named) hashed by [`identity::fnv1a64`].
 fn input_identity(recording: &Recording) -> Result<String> {
     let text = std::fs::read(&recording.manifest_path)
         .map_err(|e| Error::io(&recording.manifest_path, e))?;
-    let meta = std::fs::metadata(recording.data_path())
-        .map_err(|e| Error::io(recording.data_path(), e))?;
-    let mtime = meta
-        .modified()
-        .ok()
-        .and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok())
-        .map(|d| d.as_nanos())
-        .unwrap_or(0);
-    let mut h = Fnv64::new();
-    h.write(&text);
-    h.write(&meta.len().to_le_bytes());
-    h.write(&mtime.to_le_bytes());
-    Ok(format!("{:016x}", h.0))
-}
-
-/// FNV-1a, 64 bits: an identity, not a cryptographic hash.
-pub struct Fnv64(pub u64);
-
-impl Fnv64 {
-    /// The FNV-1a offset basis.
-    pub fn new() -> Self {
-        Fnv64(0xcbf2_9ce4_8422_2325)
-    }
-    /// Feeds bytes.
-    pub fn write(&mut self, bytes: &[u8]) {
-        for &b in bytes {
-            self.0 ^= b as u64;
-            self.0 = self.0.wrapping_mul(0x0100_0000_01b3);
-        }
-    }
-}
-
-impl Default for Fnv64 {
-    fn default() -> Self {
-        Self::new()
-    }
+    let inputs: Vec<_> = identity::input_files(&recording.manifest_path, &recording.manifest)?
+        .into_iter()
+        .map(|(file, _)| file)
+        .collect();
+    Ok(identity::fnv1a64(&text, &inputs))
 }

@@ -17,15 +17,16 @@
 use std::fs::File;
 use std::io::{ErrorKind, Read};
 use std::path::{Path, PathBuf};
-use std::time::UNIX_EPOCH;
 
 use serde::{Deserialize, Serialize};
 
 use crate::backend::Engine;
 use crate::error::{Error, Result};
+use crate::identity::{Fnv64, input_files};
 use crate::manifest::Manifest;
 use crate::output::OutputOptions;
-use crate::process::Fnv64;
+
+pub use crate::identity::InputFile;
 
 /// The file inside a results directory.
 pub const FILE: &str = "identity.json";
@@ -46,21 +47,6 @@ pub struct Identity {
     pub inputs: Vec<InputFile>,
     /// The options that change the results' bytes.
     pub options: ResultOptions,
-}
-
-/// One input file.
-#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
-pub struct InputFile {
-    /// As the manifest names it (relative to the manifest).
-    pub name: PathBuf,
-    /// Size in bytes.
-    pub bytes: u64,
-    /// Modification time, ns since the Unix epoch (absent where the file
-    /// system keeps none).
-    pub mtime_ns: Option<u64>,
-    /// XXH64 of the whole file (hex); computed with `--rehash` only.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub xxh64: Option<String>,
 }
 
 /// The options that change the bytes of the results.
@@ -119,31 +105,8 @@ impl Inputs {
             reason: format!("not UTF-8 text: {e}"),
         })?;
         let manifest = Manifest::parse(manifest_path, text)?;
-        let dir = manifest_path.parent().unwrap_or(Path::new("."));
-        let names: Vec<PathBuf> = std::iter::once(manifest.data.clone())
-            .chain(manifest.timestamps.clone())
-            .collect();
-        let mut inputs = Vec::with_capacity(names.len());
-        let mut paths = Vec::with_capacity(names.len());
-        for name in names {
-            let path = dir.join(&name);
-            let meta = std::fs::metadata(&path).map_err(|e| Error::io(&path, e))?;
-            if !meta.is_file() {
-                return Err(Error::recording(&path, "not a regular file"));
-            }
-            let mtime_ns = meta
-                .modified()
-                .ok()
-                .and_then(|t| t.duration_since(UNIX_EPOCH).ok())
-                .and_then(|d| u64::try_from(d.as_nanos()).ok());
-            inputs.push(InputFile {
-                name,
-                bytes: meta.len(),
-                mtime_ns,
-                xxh64: None,
-            });
-            paths.push(path);
-        }
+        let (inputs, paths): (Vec<InputFile>, Vec<PathBuf>) =
+            input_files(manifest_path, &manifest)?.into_iter().unzip();
         let mut manifest_hash = Fnv64::new();
         manifest_hash.write(&bytes);
         Ok(Inputs {

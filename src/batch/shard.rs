@@ -15,7 +15,7 @@
 use std::fmt;
 use std::str::FromStr;
 
-use crate::process::Fnv64;
+use crate::identity::Fnv64;
 
 /// Shard `index` of `count` (`0 <= index < count`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]

@@ -218,6 +218,31 @@ fn f8_data_imported_as_f4_is_within_the_f32_rounding() {
     assert!(worst > 0.0, "f4 rounding should show");
 }
 
+/// `summary.json`'s `input_identity` covers the timestamps file an import
+/// writes: processing again gives the same identity, touching the
+/// timestamps (data and manifest untouched) gives another.
+#[test]
+fn input_identity_covers_the_timestamps_file() {
+    let rt = round_trip("f8", Dtype::F64, false);
+    let out = rt._dir.path().join("imported");
+    let manifest = out.join("manifest.toml");
+    let before = &rt.imported.summary.input_identity;
+    assert_eq!(
+        &common::process_reference(&manifest).summary.input_identity,
+        before
+    );
+    std::fs::File::options()
+        .write(true)
+        .open(out.join("timestamps.npy"))
+        .unwrap()
+        .set_modified(std::time::SystemTime::now() + std::time::Duration::from_secs(3600))
+        .unwrap();
+    assert_ne!(
+        &common::process_reference(&manifest).summary.input_identity,
+        before
+    );
+}
+
 // ---- dialects ----------------------------------------------------------
 
 fn opts(rotation: &[f64]) -> ImportOptions {
