@@ -206,22 +206,83 @@ impl PhaseTable {
     }
 }
 
-/// The value at a quarter-phase instant from `y` at the two bracketing
-/// window starts, `a` at `pick.sample` and `b` at `pick.sample + 1` (only
-/// `a` is read when the instant falls on a sample).
+/// The value of y at a quarter-phase instant, from `y(i)` at the window
+/// starts [`Pick::points`]: `y(sample)` itself when the instant falls on it
+/// (exact, one read), else the 4-point cubic Lagrange interpolation of
+/// `y(sample − 1) … y(sample + 2)` at `sample + frac`, the lags' cubic
+/// ([`crate::plan::cubic_weights`]). The one definition, used by every backend.
+///
+/// Error for a sinusoid y = A·cos(ω·t) sampled at Δt: at most
+/// (3/128)·(ω·Δt)⁴·A (5.9·10⁻⁶·A at 2 rotations/s and 100 Hz), where the
+/// linear interpolation between `sample` and `sample + 1` erred by up to
+/// (ω·Δt)²/8·A (2.0·10⁻³·A there). It is written on differences from
+/// `y(sample)`, so that a constant y is reproduced exactly.
 #[inline]
-pub fn interpolate_pick(pick: &Pick, a: f64, b: impl FnOnce() -> f64) -> f64 {
+pub fn interpolate_pick(pick: &Pick, mut y: impl FnMut(usize) -> f64) -> f64 {
+    let base = y(pick.sample);
     if pick.frac == 0.0 {
-        a
-    } else {
-        a + pick.frac * (b() - a)
+        return base;
     }
+    let w = pick.cubic_weights();
+    let i = pick.sample;
+    base + w[0] * (y(i - 1) - base) + w[2] * (y(i + 1) - base) + w[3] * (y(i + 2) - base)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::manifest::{GyroEntry, Quantity};
+
+    #[test]
+    fn picks_interpolate_cubics_exactly_and_read_only_their_sample_on_one() {
+        let cubic = |x: f64| 0.3 - 0.2 * x + 0.05 * x * x - 0.004 * x * x * x;
+        for frac in [0.1, 0.25, 0.5, 0.9] {
+            let pick = Pick { sample: 10, frac };
+            let mut read = Vec::new();
+            let v = interpolate_pick(&pick, |i| {
+                read.push(i);
+                cubic(i as f64)
+            });
+            read.sort_unstable();
+            assert_eq!(read, [9, 10, 11, 12]);
+            let want = cubic(10.0 + frac);
+            assert!((v - want).abs() < 1e-13, "frac {frac}: {v} vs {want}");
+        }
+        let pick = Pick {
+            sample: 0,
+            frac: 0.0,
+        };
+        let v = interpolate_pick(&pick, |i| {
+            assert_eq!(i, 0, "a pick on a sample reads only that sample");
+            0.7
+        });
+        assert_eq!(v, 0.7);
+    }
+
+    #[test]
+    fn a_sinusoid_is_picked_within_the_cubic_bound_not_the_linear_one() {
+        // y = A·cos(ω·t) at 2 rotations/s and 100 Hz (ω·Δt = 0.126): the
+        // cubic's bound (3/128)·A·(ω·Δt)⁴ = 5.9·10⁻⁶·A against the linear
+        // interpolation's A·(ω·Δt)²/8 = 2.0·10⁻³·A at u = ½.
+        let (a, w_dt) = (1.0, std::f64::consts::TAU * 2.0 / 100.0);
+        let y = |i: usize| a * (w_dt * i as f64).cos();
+        let bound = 3.0 / 128.0 * a * w_dt.powi(4);
+        for sample in [1, 3, 12, 25, 37] {
+            for frac in [0.25, 0.5, 0.75] {
+                let pick = Pick { sample, frac };
+                let truth = a * (w_dt * (sample as f64 + frac)).cos();
+                let err = (interpolate_pick(&pick, y) - truth).abs();
+                assert!(err <= bound, "{sample} + {frac}: {err:e} > {bound:e}");
+                let linear = y(sample) + frac * (y(sample + 1) - y(sample));
+                let curvature = a * w_dt * w_dt * frac * (1.0 - frac) / 2.0;
+                // Linear: ≈ |y''|·u(1 − u)/2, where |y''| = ω²·|y| is large.
+                if truth.abs() > 0.5 * a {
+                    assert!((linear - truth).abs() > 0.4 * curvature);
+                    assert!((linear - truth).abs() > 50.0 * bound);
+                }
+            }
+        }
+    }
 
     #[test]
     fn rotated_weight_sums_match_direct_sums() {

@@ -87,31 +87,66 @@ impl Lag {
     }
 
     /// 4-point cubic Lagrange weights for the points `whole − 1 … whole + 2`
-    /// evaluated at `whole + frac`.
-    ///
-    /// Error bound: |f(x) − p(x)| ≤ max|f⁗|·Δ⁴·max|(u+1)u(u−1)(u−2)|/4! ≤
-    /// (3/128)·max|f⁗|·Δ⁴. For a sinusoid of amplitude A at ω sampled at fs,
-    /// that is A·(ω/fs)⁴·3/128: 5.9·10⁻⁶·A at 2 rotations/s and 100 Hz.
-    /// Constants, ramps, parabolas and cubics are interpolated exactly.
+    /// evaluated at `whole + frac` ([`cubic_weights`] of `frac`; error bound
+    /// there).
     pub fn cubic_weights(&self) -> [f64; 4] {
-        let u = self.frac;
-        [
-            -u * (u - 1.0) * (u - 2.0) / 6.0,
-            (u + 1.0) * (u - 1.0) * (u - 2.0) / 2.0,
-            -(u + 1.0) * u * (u - 2.0) / 2.0,
-            (u + 1.0) * u * (u - 1.0) / 6.0,
-        ]
+        cubic_weights(self.frac)
     }
 }
 
-/// Where a quarter-phase pick falls: `y = (1 − frac)·y[sample] + frac·y[sample + 1]`
-/// (just `y[sample]` when `frac` is 0).
+/// 4-point cubic Lagrange weights for the points `−1, 0, 1, 2` evaluated at
+/// `u` in [0, 1): the one interpolation of the crate, for the fractional lags
+/// ([`Lag::cubic_weights`]) and the quarter-phase picks ([`Pick::cubic_weights`]).
+///
+/// Error bound: |f(x) − p(x)| ≤ max|f⁗|·Δ⁴·max|(u+1)u(u−1)(u−2)|/4! ≤
+/// (3/128)·max|f⁗|·Δ⁴ (the maximum at u = ½). For a sinusoid of amplitude A
+/// at ω sampled at fs, that is A·(ω/fs)⁴·3/128: 5.9·10⁻⁶·A at 2 rotations/s
+/// and 100 Hz. Constants, ramps, parabolas and cubics are interpolated
+/// exactly. The weights sum to 1 (to rounding).
+pub fn cubic_weights(u: f64) -> [f64; 4] {
+    [
+        -u * (u - 1.0) * (u - 2.0) / 6.0,
+        (u + 1.0) * (u - 1.0) * (u - 2.0) / 2.0,
+        -(u + 1.0) * u * (u - 2.0) / 2.0,
+        (u + 1.0) * u * (u - 1.0) / 6.0,
+    ]
+}
+
+/// Where a quarter-phase pick falls: the instant `sample + frac`, at which
+/// y is interpolated from the window starts `sample − 1 … sample + 2` with
+/// the lags' 4-point cubic ([`Pick::cubic_weights`], applied by
+/// [`crate::phase::interpolate_pick`]); just `y[sample]` when `frac` is 0.
+///
+/// Why the cubic: the linear interpolation between `sample` and
+/// `sample + 1` errs by up to max|y''|·Δ²/8, for the sinusoid y = A·cos φ a
+/// relative (ω·Δt)²/8 of A (2.0·10⁻³ at 2 rotations/s and 100 Hz, 0.4 µrad
+/// of a 200 µrad tilt); the cubic's bound is (3/128)·(ω·Δt)⁴ of A
+/// (5.9·10⁻⁶ there), far below the sensors' noise.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Pick {
-    /// The window start at or before the instant.
+    /// The window start at or before the instant (at least 1 when `frac` is
+    /// not 0, so that `sample − 1` exists).
     pub sample: usize,
     /// Position of the instant between `sample` and `sample + 1`, in [0, 1).
     pub frac: f64,
+}
+
+impl Pick {
+    /// The window starts the pick reads: `sample − 1 ..= sample + 2`, or
+    /// just `sample` when the instant falls on it.
+    pub fn points(&self) -> std::ops::RangeInclusive<usize> {
+        if self.frac == 0.0 {
+            self.sample..=self.sample
+        } else {
+            self.sample - 1..=self.sample + 2
+        }
+    }
+
+    /// The weights of y at `sample − 1 … sample + 2` ([`cubic_weights`] of
+    /// `frac`).
+    pub fn cubic_weights(&self) -> [f64; 4] {
+        cubic_weights(self.frac)
+    }
 }
 
 /// One revolution of one gyro.
@@ -128,8 +163,8 @@ pub struct Revolution {
     pub complete: bool,
     /// Sample position (fractional) of this revolution's phase-0 instant, `p_k`.
     pub phase_zero: f64,
-    /// The quarter-phase picks at phase 0, π/2, π, 3π/2 (`None` where the
-    /// instant's bracketing window starts are not both available).
+    /// The quarter-phase picks at phase 0, π/2, π, 3π/2 (`None` where a
+    /// window start the pick reads, [`Pick::points`], is not in the data).
     pub picks: [Option<Pick>; 4],
     /// First and last sample (inclusive) that any window or pick of the
     /// revolution reads; invalid samples are counted in this range.
@@ -453,12 +488,13 @@ impl Geometry {
             }
             let sample = Geometry::floor(x);
             let frac = x - sample as i64 as f64;
-            // The bracketing window starts must both exist.
-            let next = usize::from(frac != 0.0);
-            if sample + next <= last {
+            // The interpolation's window starts (`sample − 1 … sample + 2`,
+            // or `sample` alone on a sample) must all exist.
+            let (before, after) = if frac == 0.0 { (0, 0) } else { (1, 2) };
+            if sample >= before && sample + after <= last {
                 *pick = Some(Pick { sample, frac });
-                lo = lo.min(sample);
-                hi = hi.max(sample + next + self.reach);
+                lo = lo.min(sample - before);
+                hi = hi.max(sample + after + self.reach);
             }
         }
         Revolution {
@@ -640,5 +676,59 @@ impl<'a> IntoIterator for &'a Revolutions {
     type IntoIter = Iter<'a>;
     fn into_iter(self) -> Iter<'a> {
         self.iter()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lags_and_picks_share_the_cubic_weights() {
+        for u in [0.0, 0.125, 0.25, 0.5, 0.75, 0.96875] {
+            let w = cubic_weights(u);
+            assert_eq!(Lag::new(7.0 + u).cubic_weights(), w);
+            assert_eq!(Pick { sample: 7, frac: u }.cubic_weights(), w);
+            assert!((w.iter().sum::<f64>() - 1.0).abs() < 1e-15);
+            // Exact for cubics: Σ w_k·(k − 1)^m = u^m, m ≤ 3.
+            for m in 0..4 {
+                let p: f64 = (0..4).map(|k| w[k] * (k as f64 - 1.0).powi(m)).sum();
+                assert!((p - u.powi(m)).abs() < 1e-15, "u {u}, power {m}");
+            }
+        }
+        assert_eq!(cubic_weights(0.0), [0.0, 1.0, 0.0, 0.0]);
+    }
+
+    #[test]
+    fn picks_between_samples_read_four_window_starts() {
+        // n = 50, p0 = 0.25: every pick between samples, its cubic reading
+        // sample − 1 … sample + 2, all window starts, inside the footprint.
+        let g = GyroEntry {
+            name: "g".into(),
+            rotation_hz: 2.0,
+            phase0_deg: -1.8,
+        };
+        let plan = Plan::new(&g, 100.0, 400, Quantity::Angle).unwrap();
+        let last = plan.last_window_start().unwrap();
+        let reach = plan.full().reach();
+        let mut seen = 0;
+        for rev in plan.revolutions().iter().filter(|r| r.index >= 0) {
+            for pick in rev.picks.iter().flatten() {
+                assert!(pick.frac != 0.0);
+                assert_eq!(pick.points(), pick.sample - 1..=pick.sample + 2);
+                assert!(*pick.points().end() <= last);
+                assert!(rev.footprint.0 < pick.sample);
+                assert!(pick.sample + 2 + reach <= rev.footprint.1);
+                seen += 1;
+            }
+        }
+        assert!(seen >= 16, "{seen} picks");
+        // The phase-0 pick of revolution 0 is at 0.25: sample 0 has no
+        // window start before it, so it is not available. (Position 0 is
+        // the leading partial revolution, window start 0.)
+        let first = plan.revolutions().get(1);
+        assert_eq!(first.index, 0);
+        assert_eq!(first.picks[0], None);
+        assert!(first.picks[1].is_some());
     }
 }

@@ -136,11 +136,7 @@ fn revolution(theta: &[f64], invalid: &[bool], plan: &Plan, rev: &Revolution) ->
     for (q, pick) in rev.picks.iter().enumerate() {
         s.picks[q] = match pick {
             None => f64::NAN,
-            Some(p) => {
-                phase::interpolate_pick(p, second_difference(theta, p.sample, plan).0, || {
-                    second_difference(theta, p.sample + 1, plan).0
-                })
-            }
+            Some(p) => phase::interpolate_pick(p, |i| second_difference(theta, i, plan).0),
         };
     }
     s

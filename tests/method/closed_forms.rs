@@ -159,6 +159,93 @@ fn revolution_stats_of_a_parabola() {
     }
 }
 
+#[test]
+fn quarter_phase_picks_between_samples_hold_the_cubic_bound() {
+    // θ = C cos φ + S sin φ with whole even n (2 and 2.5 rotations/s at
+    // 100 Hz: n = 50, 40; the lags are exact), so y = D/4 = θ exactly and the
+    // pick at phase q·π/2 is C cos(qπ/2) + S sin(qπ/2). The phase0 puts the
+    // phase-0 instant p0 between samples (p0 = 0.25, 0.3 mod 1), so every
+    // pick is interpolated. The cubic's bound (plan::cubic_weights) is
+    // (3/128)·A·(ω·Δt)⁴ = 5.9·10⁻⁶·A at 2 rotations/s (1.0 nrad here);
+    // the former linear interpolation erred by ≈ u(1 − u)/2·(ω·Δt)²·|y|
+    // (0.22 µrad at u = ¼), so the test fails for it. Rounding: ≤ 10⁻¹⁸ rad.
+    let (c, s) = (150e-6, -80e-6);
+    let amplitude = f64::hypot(c, s);
+    // (rotation_hz, phase0_deg, p0 mod 1)
+    for (f, phase0, p0_frac) in [
+        (2.0, -1.8, 0.25),
+        (-2.0, 1.8, 0.25),
+        (2.5, -2.7, 0.3),
+        (2.0, -3.6, 0.5),
+    ] {
+        let g = GyroEntry {
+            name: "g".into(),
+            rotation_hz: f,
+            phase0_deg: phase0,
+        };
+        let len = 600;
+        let p = Plan::new(&g, FS, len, Quantity::Angle).expect("valid plan");
+        assert!(!p.full().is_fractional() && p.full().whole() == 2 * p.half().whole());
+        let p0 = p.first_phase_zero();
+        assert!((p0.fract() - p0_frac).abs() < 1e-9, "p0 = {p0}");
+        let theta: Vec<f64> = (0..len)
+            .map(|i| {
+                let phi = p.omega_r() * i as f64 / FS + p.phase0_rad();
+                c * phi.cos() + s * phi.sin()
+            })
+            .collect();
+        let ch = Channel::contiguous(Samples::F64(&theta), Quantity::Angle, 1.0, false);
+        let stats = ReferenceBackend::new().revolution_stats(&ch, &p).unwrap();
+        let y = y_all(&theta, &p);
+        let w_dt = p.omega_r().abs() / FS;
+        let cubic_bound = 3.0 / 128.0 * amplitude * w_dt.powi(4) + 1e-18;
+        let mut checked = 0;
+        let mut worst = (0.0f64, 0.0f64);
+        for (rev, st) in p.revolutions().iter().zip(&stats) {
+            for (q, pick) in rev.picks.iter().enumerate() {
+                let Some(pk) = pick else {
+                    assert!(st.picks[q].is_nan());
+                    continue;
+                };
+                let (sn, cs) = (q as f64 * std::f64::consts::FRAC_PI_2).sin_cos();
+                let truth = c * cs + s * sn;
+                let err = (st.picks[q] - truth).abs();
+                if pk.frac == 0.0 {
+                    // On a sample: y there, exact to rounding.
+                    assert!(err <= 1e-18, "rate {f} rev {} pick {q}: {err:e}", rev.index);
+                    continue;
+                }
+                assert!(
+                    err <= cubic_bound,
+                    "rate {f} rev {} pick {q} at frac {}: error {err:e} > cubic bound {cubic_bound:e}",
+                    rev.index,
+                    pk.frac
+                );
+                // The linear interpolation of the same y misses the bound by far.
+                let linear = y[pk.sample] + pk.frac * (y[pk.sample + 1] - y[pk.sample]);
+                let linear_err = (linear - truth).abs();
+                assert!(
+                    linear_err > 10.0 * cubic_bound || truth.abs() < 0.05 * amplitude,
+                    "rate {f} pick {q}: linear error {linear_err:e} vs bound {cubic_bound:e}"
+                );
+                worst = (worst.0.max(err), worst.1.max(linear_err));
+                checked += 1;
+            }
+        }
+        assert!(
+            checked >= 8,
+            "rate {f}: only {checked} fractional picks checked"
+        );
+        eprintln!(
+            "rate {f}, p0 {p0_frac} mod 1, A = {:.0} µrad: worst pick error cubic {:.2e} µrad (bound {:.2e}), linear {:.2e} µrad",
+            amplitude * 1e6,
+            worst.0 * 1e6,
+            cubic_bound * 1e6,
+            worst.1 * 1e6
+        );
+    }
+}
+
 // ---------------------------------------------------------------------------
 // Rigid-body physics (METHOD §9): simulate → process (reference backend) →
 // the frame rate and attitude per revolution against closed forms.

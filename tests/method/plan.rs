@@ -137,15 +137,22 @@ fn walk(p: &Plan) -> Vec<Revolution> {
                 continue;
             }
             let (sample, frac) = (x.floor() as usize, x - x.floor());
-            if sample + usize::from(frac != 0.0) <= last {
+            // On a sample: y there. Between: the cubic at sample − 1 … sample + 2.
+            let ok = if frac == 0.0 {
+                sample <= last
+            } else {
+                sample >= 1 && sample + 2 <= last
+            };
+            if ok {
                 *pick = Some(Pick { sample, frac });
             }
         }
         let mut lo = start;
         let mut hi = end.saturating_sub(1) + reach;
         for pk in picks.iter().flatten() {
-            lo = lo.min(pk.sample);
-            hi = hi.max(pk.sample + usize::from(pk.frac != 0.0) + reach);
+            let (before, after) = if pk.frac == 0.0 { (0, 0) } else { (1, 2) };
+            lo = lo.min(pk.sample - before);
+            hi = hi.max(pk.sample + after + reach);
         }
         Revolution {
             index,
@@ -224,4 +231,94 @@ fn on_demand_revolutions_equal_the_sequential_walk() {
         }
     }
     assert!(cases > 500, "{cases} cases");
+}
+
+/// Every sample a pick reads — y at the window starts [`Pick::points`], each
+/// with its stencil up to `+ reach` — lies in the revolution's footprint and
+/// in the data; a pick is missing only where one of those window starts
+/// is not in the data. Over rates (whole, odd, fractional n; n = 4 included;
+/// both senses), phases that put the picks on and between samples, and
+/// lengths around whole revolutions and the one-stencil minimum.
+#[test]
+fn footprints_cover_every_sample_the_picks_read() {
+    let fs = 100.0;
+    let (mut cases, mut between, mut on_sample, mut missing) = (0, 0, 0, 0);
+    for &f in &[
+        2.0,
+        -2.0,
+        1.96,
+        2.5,
+        -0.7,
+        0.3,
+        4.0,
+        25.0,
+        -25.0,
+        100.0 / 51.0,
+        -3.3,
+    ] {
+        for &phase0 in &[0.0, -1.8, 1.8, 10.0, 90.0, 200.0, -33.0, 359.9, 0.001] {
+            let n = fs / f64::abs(f);
+            let mut lens: Vec<usize> = vec![1, 7, 60, 2345];
+            for m in [1.0, 2.0, 3.0] {
+                let base = (m * n) as usize;
+                lens.extend(base.saturating_sub(4)..base + 5);
+            }
+            for len in lens {
+                let p = Plan::new(&gyro(f, phase0), fs, len, Quantity::Angle).unwrap();
+                let reach = p.full().reach();
+                for rev in p.revolutions() {
+                    let last = p.last_window_start().unwrap();
+                    let (lo, hi) = rev.footprint;
+                    assert!(
+                        hi < len,
+                        "rate {f}, phase {phase0}, {len}: footprint past the data"
+                    );
+                    // The windows too.
+                    assert!(lo <= rev.start && rev.end - 1 + reach <= hi);
+                    for (q, pick) in rev.picks.iter().enumerate() {
+                        let quarters = if f > 0.0 { q } else { (4 - q) % 4 };
+                        let x = rev.phase_zero + quarters as f64 * n / 4.0;
+                        let Some(pk) = pick else {
+                            // Before the data, or a point it would read is not a window start.
+                            let sample = x.floor();
+                            let frac = x - sample;
+                            assert!(
+                                x < 0.0
+                                    || (frac == 0.0 && sample as usize > last)
+                                    || (frac != 0.0
+                                        && (sample < 1.0 || sample as usize + 2 > last)),
+                                "rate {f}, phase {phase0}, {len}: pick {q} at {x} dropped"
+                            );
+                            missing += 1;
+                            continue;
+                        };
+                        assert_eq!(pk.sample as f64 + pk.frac, x);
+                        assert!((0.0..1.0).contains(&pk.frac));
+                        let points: Vec<usize> = pk.points().collect();
+                        if pk.frac == 0.0 {
+                            assert_eq!(points, [pk.sample]);
+                            on_sample += 1;
+                        } else {
+                            assert_eq!(points, (pk.sample - 1..=pk.sample + 2).collect::<Vec<_>>());
+                            between += 1;
+                        }
+                        for i in points {
+                            assert!(i <= last, "pick {q} reads window start {i} > {last}");
+                            assert!(
+                                lo <= i && i + reach <= hi,
+                                "rate {f}, phase {phase0}, {len}: pick {q} reads {i}..={} outside {lo}..={hi}",
+                                i + reach
+                            );
+                        }
+                    }
+                }
+                cases += 1;
+            }
+        }
+    }
+    assert!(cases > 1000, "{cases} cases");
+    assert!(
+        between > 1000 && on_sample > 1000 && missing > 100,
+        "{between} picks between samples, {on_sample} on one, {missing} missing"
+    );
 }

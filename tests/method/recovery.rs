@@ -47,11 +47,13 @@ fn single_gyro_and_pair_recover_static_tilt_everywhere() {
                     checked += 1;
                 }
                 assert!(checked >= 4, "{ctx}: only {checked} complete revolutions");
-                // The patent's quarter-phase picks interpolate y linearly between
-                // the two bracketing samples: error ≤ A·(ωr/fs)²/8 for the
-                // fundamental of amplitude A = |θ| + |Earth term| (≤ 50 µrad).
-                let pick_tol =
-                    50.0 * (std::f64::consts::TAU * rate / 100.0).powi(2) / 8.0 + TILT_TOL_URAD;
+                // The quarter-phase picks interpolate y with the lags' cubic
+                // (plan::cubic_weights): error ≤ (3/128)·A·(ωr/fs)⁴ for the
+                // fundamental of amplitude A = |θ| + |Earth term| (≤ 50 µrad),
+                // 4.7·10⁻³ µrad at 4 rotations/s (the linear interpolation
+                // it replaced erred by up to A·(ωr/fs)²/8: 0.4 µrad there).
+                let pick_tol = 50.0 * (std::f64::consts::TAU * rate / 100.0).powi(4) * 3.0 / 128.0
+                    + TILT_TOL_URAD;
                 for r in res.rows.iter().filter(|r| r.complete) {
                     for (q, v, truth) in [
                         (0, r.tilt_z_q0_urad, TRUE_Z),

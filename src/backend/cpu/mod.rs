@@ -411,9 +411,10 @@ fn next_span(
         out.push(v);
         e += 1;
     }
-    // Footprints grow with the revolution index (each starts at most one
-    // sample before its first window start and ends at most `reach` after
-    // its last), so the first and last bound the span.
+    // Footprints grow with the revolution index (each starts at most two
+    // samples before its first window start, where the phase-0 pick's cubic
+    // reads, and ends at most `reach + 2` after its last), so the first and
+    // last bound the span.
     let (lo, hi) = (out[0].footprint.0, out[out.len() - 1].footprint.1);
     debug_assert!(
         out.iter()

@@ -239,8 +239,7 @@ pub fn span(
         let mut st = super::finish(table, rev, sums, scale, &mut rotation, [0.0; 2]);
         for (pick, p) in st.picks.iter_mut().zip(&rev.picks) {
             if let Some(p) = p {
-                let a = q * y4(p.sample - base);
-                *pick = phase::interpolate_pick(p, a, || q * y4(p.sample + 1 - base));
+                *pick = phase::interpolate_pick(p, |i| q * y4(i - base));
             }
         }
         st.invalid = inv;

@@ -12,13 +12,14 @@ pub(crate) const TILE: usize = 4 * BLOCK;
 /// Window starts per `reduce_serial` work item (one thread).
 pub(crate) const SERIAL_TILE: usize = BLOCK;
 
-/// Where a pick value goes: revolution, quarter, and whether it is the second
-/// of the two bracketing window starts.
+/// Where a pick value goes: revolution, quarter, and which of the pick's
+/// four interpolation points `sample − 1 … sample + 2` it is (0 … 3; a pick
+/// on a sample reads only point 1, the sample itself).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(crate) struct PickSlot {
     pub rev: u32,
     pub quarter: u8,
-    pub second: bool,
+    pub point: u8,
 }
 
 /// One chunk of one gyro.
@@ -150,20 +151,20 @@ pub(crate) fn plan_chunks(
         }
     }
 
-    // Picks: each position goes to the chunk that holds its window start.
+    // Picks: each position (the pick's interpolation points, all window
+    // starts of the data) goes to the chunk that holds its window start, so
+    // the chunk's halo holds its stencil.
     for (ri, rev) in revs.iter().enumerate() {
         for (q, pick) in rev.picks.iter().enumerate() {
             let Some(p) = pick else { continue };
-            let positions = if p.frac == 0.0 { 1 } else { 2 };
-            for second in 0..positions {
-                let pos = p.sample + second;
+            for pos in p.points() {
                 let c = bounds.partition_point(|&b| b <= pos) - 1;
                 let chunk = &mut chunks[c];
                 chunk.picks.push((pos - chunk.lo) as u32);
                 chunk.pick_slots.push(PickSlot {
                     rev: ri as u32,
                     quarter: q as u8,
-                    second: second == 1,
+                    point: (pos + 1 - p.sample) as u8,
                 });
             }
         }
@@ -190,6 +191,7 @@ mod tests {
     fn check(p: &Plan, chunks: &[Chunk], max_samples: usize) {
         let reach = p.full().reach();
         let mut covered = vec![0u32; p.channel_len()];
+        let mut picked = vec![[0u8; 4]; p.revolutions().len()];
         let mut owned_end = 0;
         for c in chunks {
             assert!(c.len <= max_samples, "chunk of {} > {max_samples}", c.len);
@@ -204,8 +206,19 @@ mod tests {
                 assert!(last - c.lo + reach < c.len, "stencil leaves the chunk");
                 covered[first..=last].iter_mut().for_each(|n| *n += 1);
             }
-            for &pos in &c.picks {
-                assert!(pos as usize + reach < c.len);
+            for (&pos, slot) in c.picks.iter().zip(&c.pick_slots) {
+                assert!(
+                    pos as usize + reach < c.len,
+                    "pick stencil leaves the chunk"
+                );
+                // The position is the slot's point of its pick, a window start.
+                let pick = p.revolutions().get(slot.rev as usize).picks[slot.quarter as usize]
+                    .expect("a listed pick exists");
+                let at = c.lo + pos as usize;
+                assert_eq!(at + 1, pick.sample + slot.point as usize);
+                assert!(pick.points().contains(&at));
+                assert!(at <= p.last_window_start().unwrap());
+                picked[slot.rev as usize][slot.quarter as usize] |= 1 << slot.point;
             }
         }
         assert_eq!(owned_end, p.channel_len());
@@ -215,9 +228,20 @@ mod tests {
             .revolutions()
             .iter()
             .flat_map(|r| r.picks.into_iter().flatten())
-            .map(|pk| if pk.frac == 0.0 { 1 } else { 2 })
+            .map(|pk| pk.points().count())
             .sum();
         assert_eq!(chunks.iter().map(|c| c.picks.len()).sum::<usize>(), picks);
+        // Every point of every pick listed once: 4 points, or 1 on a sample.
+        for (r, rev) in p.revolutions().iter().enumerate() {
+            for (q, pick) in rev.picks.iter().enumerate() {
+                let want = match pick {
+                    None => 0,
+                    Some(pk) if pk.frac == 0.0 => 0b0010,
+                    Some(_) => 0b1111,
+                };
+                assert_eq!(picked[r][q], want, "revolution {r} pick {q}");
+            }
+        }
     }
 
     #[test]
@@ -227,6 +251,10 @@ mod tests {
             (1003, 1.7, 33.0),
             (5000, -0.3, 190.0),
             (200, 2.0, 10.0),
+            // Picks between samples (n = 50, p0 = 0.25 mod 1), and n = 4.
+            (1000, 2.0, -1.8),
+            (1000, -2.0, 1.8),
+            (300, 25.0, 7.0),
         ] {
             let p = plan(len, hz, phase);
             let reach = p.full().reach();

@@ -318,10 +318,7 @@ pub fn span<S: Simd>(
     // The quarter-phase picks (rad), NaN where the instant is not in the data.
     let picks_of = |rev: &Revolution| {
         rev.picks.map(|p| match p {
-            Some(p) => {
-                let a = q * view.y4(p.sample - base);
-                phase::interpolate_pick(&p, a, || q * view.y4(p.sample + 1 - base))
-            }
+            Some(p) => phase::interpolate_pick(&p, |i| q * view.y4(i - base)),
             None => f64::NAN,
         })
     };

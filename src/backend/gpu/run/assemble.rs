@@ -84,8 +84,9 @@ pub(super) fn assemble(job: &Job<'_, '_>) -> Vec<RevStats> {
             let mut picks = [f64::NAN; 4];
             for (q, pick) in rev.picks.iter().enumerate() {
                 if let Some(p) = pick {
-                    let [a, b] = acc.picks[q];
-                    picks[q] = scale * phase::interpolate_pick(p, a, || b);
+                    // Point j of the pick is window start `sample − 1 + j`.
+                    let y = &acc.picks[q];
+                    picks[q] = scale * phase::interpolate_pick(p, |i| y[i + 1 - p.sample]);
                 }
             }
             RevStats {

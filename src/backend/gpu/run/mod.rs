@@ -65,7 +65,9 @@ impl Caps {
             bytes,
             forced: options.chunk_samples,
             items,
-            picks: 8 * (items + 2),
+            // Up to 4 picks of 4 positions per revolution with a window
+            // start in the chunk, plus the two neighbours whose picks spill in.
+            picks: 16 * (items + 2),
             blocks: words.div_ceil(BLOCK),
         }
     }
@@ -97,7 +99,8 @@ struct RevAcc {
     y_sin: f64,
     y2: f64,
     rate: f64,
-    picks: [[f64; 2]; 4],
+    /// y at each pick's points `sample − 1 … sample + 2` ([`super::chunks::PickSlot`]).
+    picks: [[f64; 4]; 4],
 }
 
 impl Default for RevAcc {
@@ -107,7 +110,7 @@ impl Default for RevAcc {
             y_sin: 0.0,
             y2: 0.0,
             rate: 0.0,
-            picks: [[f64::NAN; 2]; 4],
+            picks: [[f64::NAN; 4]; 4],
         }
     }
 }
@@ -350,6 +353,14 @@ fn make_jobs<'c, 'a>(
         };
         let chunks = plan_chunks(plan, caps.samples(format), caps.items, tile)
             .map_err(|e| Error::Gpu(format!("gyro {}: {e}", channel.index)))?;
+        if let Some(c) = chunks.iter().find(|c| c.picks.len() > caps.picks) {
+            return Err(Error::Gpu(format!(
+                "internal: gyro {}: a chunk lists {} pick positions, more than its buffer's {}",
+                channel.index,
+                c.picks.len(),
+                caps.picks
+            )));
+        }
         let table = PhaseTable::new(plan);
         jobs.push(Job {
             channel,
@@ -531,8 +542,7 @@ fn finish(
         let picks_at = picks_off as usize;
         let picks: &[f32] = bytemuck::cast_slice(&view[picks_at..picks_at + chunk.picks.len() * 4]);
         for (&v, slot) in picks.iter().zip(&chunk.pick_slots) {
-            job.acc[slot.rev as usize].picks[slot.quarter as usize][usize::from(slot.second)] =
-                v as f64;
+            job.acc[slot.rev as usize].picks[slot.quarter as usize][slot.point as usize] = v as f64;
         }
         if job.format != Format::Df {
             let at = blocks_off as usize;
