@@ -218,14 +218,69 @@ impl PhaseTable {
 /// (ω·Δt)²/8·A (2.0·10⁻³·A there). It is written on differences from
 /// `y(sample)`, so that a constant y is reproduced exactly.
 #[inline]
-pub fn interpolate_pick(pick: &Pick, mut y: impl FnMut(usize) -> f64) -> f64 {
-    let base = y(pick.sample);
-    if pick.frac == 0.0 {
-        return base;
+pub fn interpolate_pick(pick: &Pick, y: impl FnMut(usize) -> f64) -> f64 {
+    interpolate_pick_with(pick, &pick.cubic_weights(), y)
+}
+
+/// [`interpolate_pick`] with the pick's weights given (`weights` must be
+/// [`Pick::cubic_weights`] of a `frac` within 10⁻¹² of the pick's: a kernel
+/// that reuses one revolution's weights for the next, whose instant falls
+/// at the same fraction of a sample up to rounding, errs by 10⁻¹² of a
+/// sample step).
+#[inline(always)]
+pub fn interpolate_pick_with(
+    pick: &Pick,
+    weights: &[f64; 4],
+    mut y: impl FnMut(usize) -> f64,
+) -> f64 {
+    let mut values = [0.0; 4];
+    for (v, i) in values.iter_mut().zip(pick.points()) {
+        *v = y(i);
     }
-    let w = pick.cubic_weights();
-    let i = pick.sample;
-    base + w[0] * (y(i - 1) - base) + w[2] * (y(i + 1) - base) + w[3] * (y(i + 2) - base)
+    interpolate_points(pick, weights, &values)
+}
+
+/// The pick's value from y at its [`Pick::points`] (`values[0]` alone when
+/// the instant falls on a sample, else the four in order) and its weights:
+/// the one formula every backend uses, for kernels that gather the values
+/// themselves (no closure in the hot loop).
+#[inline(always)]
+pub fn interpolate_points(pick: &Pick, weights: &[f64; 4], values: &[f64; 4]) -> f64 {
+    if pick.frac == 0.0 {
+        return values[0];
+    }
+    let (w, base) = (weights, values[1]);
+    base + w[0] * (values[0] - base) + w[2] * (values[2] - base) + w[3] * (values[3] - base)
+}
+
+/// The last weights computed for each quarter-phase pick of a run of
+/// revolutions: with a whole number of samples per revolution, every
+/// revolution's pick falls at the same fraction of a sample (up to the
+/// rounding of `p_k`), so the cubic weights are computed once per run.
+#[derive(Clone, Copy, Debug)]
+pub struct PickWeights {
+    cached: [(f64, [f64; 4]); 4],
+}
+
+impl Default for PickWeights {
+    fn default() -> Self {
+        PickWeights {
+            cached: [(f64::NAN, [0.0; 4]); 4],
+        }
+    }
+}
+
+impl PickWeights {
+    /// The weights of pick `q` (0…3) of a revolution.
+    #[inline(always)]
+    pub fn of(&mut self, q: usize, pick: &Pick) -> [f64; 4] {
+        let (frac, w) = &mut self.cached[q];
+        if (pick.frac - *frac).abs() > 1e-12 || frac.is_nan() {
+            *frac = pick.frac;
+            *w = pick.cubic_weights();
+        }
+        *w
+    }
 }
 
 #[cfg(test)]

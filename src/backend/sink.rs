@@ -58,10 +58,18 @@ impl MakeRow<RevStats> for KeepStats {
     }
 }
 
-/// A gyro-major table of `T`, one per revolution of every plan, filled by
-/// the writers it hands out (module docs).
+/// Where a [`Table`] keeps its entries.
+enum Storage<T> {
+    /// One allocation, gyro after gyro (the rows a run writes out).
+    GyroMajor(GyroMajor<T>),
+    /// One vector per gyro (statistics kept per gyro: no copy to split them).
+    PerGyro(Vec<Vec<T>>),
+}
+
+/// A table of `T`, one per revolution of every plan, filled by the writers
+/// it hands out (module docs).
 pub struct Table<T, M> {
-    table: GyroMajor<T>,
+    storage: Storage<T>,
     lens: Vec<usize>,
     makers: Vec<M>,
     filled: AtomicUsize,
@@ -70,17 +78,33 @@ pub struct Table<T, M> {
 }
 
 impl<T: Copy + Send, M: MakeRow<T>> Table<T, M> {
-    /// Room for every revolution of `plans`; gyro `g`'s entries are made by
-    /// `makers[g]` (panics unless there is one maker per plan).
+    /// Room for every revolution of `plans`, gyro-major in one allocation;
+    /// gyro `g`'s entries are made by `makers[g]` (panics unless there is one
+    /// maker per plan).
     pub fn new(plans: &[Plan], makers: Vec<M>) -> Table<T, M> {
+        let lens: Vec<usize> = plans.iter().map(|p| p.revolutions().len()).collect();
+        Table::with(
+            Storage::GyroMajor(GyroMajor::new(lens.iter().copied())),
+            lens,
+            makers,
+        )
+    }
+
+    /// [`Table::new`] with one vector per gyro ([`Table::finish_per_gyro`]).
+    pub fn per_gyro(plans: &[Plan], makers: Vec<M>) -> Table<T, M> {
+        let lens: Vec<usize> = plans.iter().map(|p| p.revolutions().len()).collect();
+        let vecs = lens.iter().map(|&n| crate::memory::large_vec(n)).collect();
+        Table::with(Storage::PerGyro(vecs), lens, makers)
+    }
+
+    fn with(storage: Storage<T>, lens: Vec<usize>, makers: Vec<M>) -> Table<T, M> {
         assert_eq!(
-            plans.len(),
+            lens.len(),
             makers.len(),
             "a table needs one row maker per plan"
         );
-        let lens: Vec<usize> = plans.iter().map(|p| p.revolutions().len()).collect();
         Table {
-            table: GyroMajor::new(lens.iter().copied()),
+            storage,
             lens,
             makers,
             filled: AtomicUsize::new(0),
@@ -88,24 +112,65 @@ impl<T: Copy + Send, M: MakeRow<T>> Table<T, M> {
         }
     }
 
-    /// The table and each gyro's range of it, once every slot is written;
-    /// an error naming the shortfall otherwise.
-    pub fn finish(self) -> Result<(Vec<T>, Vec<Range<usize>>)> {
+    /// Whether every slot was written; an error naming the shortfall otherwise.
+    fn check_full(&self) -> Result<()> {
         let total: usize = self.lens.iter().sum();
-        let filled = self.filled.into_inner();
+        let filled = self.filled.load(Ordering::Relaxed);
         if filled != total {
             return Err(Error::Backend(format!(
                 "the backend wrote {filled} of {total} revolutions"
             )));
         }
-        // SAFETY: `writers` hands out, once, disjoint slot slices whose
-        // lengths add up to `total` (it checks that the parts cover every
-        // gyro exactly),
-        // each writer writes its slots in order and adds its count to
-        // `filled` when dropped, and a push past a slice's end panics. So
-        // `filled == total` (checked above) means every slot of the table
-        // was written.
-        Ok(unsafe { self.table.assume_written() })
+        Ok(())
+    }
+
+    /// The gyro-major table and each gyro's range of it, once every slot is
+    /// written; an error naming the shortfall otherwise. (A per-gyro table
+    /// is concatenated.)
+    pub fn finish(self) -> Result<(Vec<T>, Vec<Range<usize>>)> {
+        self.check_full()?;
+        if matches!(self.storage, Storage::PerGyro(_)) {
+            let per = self.finish_per_gyro()?;
+            let mut ranges = Vec::with_capacity(per.len());
+            let mut all = Vec::with_capacity(per.iter().map(Vec::len).sum());
+            for v in per {
+                ranges.push(all.len()..all.len() + v.len());
+                all.extend(v);
+            }
+            return Ok((all, ranges));
+        }
+        match self.storage {
+            // SAFETY: `writers` hands out, once, disjoint slot slices whose
+            // lengths add up to the table's (it checks that the parts cover
+            // every gyro exactly), each writer writes its slots in order and
+            // adds its count to `filled` when dropped, and a push past a
+            // slice's end panics. So `filled` equal to the total (checked
+            // above) means every slot of the table was written.
+            Storage::GyroMajor(table) => Ok(unsafe { table.assume_written() }),
+            Storage::PerGyro(_) => unreachable!("handled above"),
+        }
+    }
+
+    /// Each gyro's entries, once every slot is written (a gyro-major table
+    /// is split, with a copy).
+    pub fn finish_per_gyro(self) -> Result<Vec<Vec<T>>> {
+        self.check_full()?;
+        if matches!(self.storage, Storage::GyroMajor(_)) {
+            let (all, ranges) = self.finish()?;
+            return Ok(ranges.into_iter().map(|r| all[r].to_vec()).collect());
+        }
+        match self.storage {
+            Storage::PerGyro(mut vecs) => {
+                for (v, &n) in vecs.iter_mut().zip(&self.lens) {
+                    // SAFETY: as in `finish`: the writers filled each
+                    // vector's first `n` spare slots (the slices `writers`
+                    // handed out), every one of them (`check_full`).
+                    unsafe { v.set_len(n) };
+                }
+                Ok(vecs)
+            }
+            Storage::GyroMajor(_) => unreachable!("handled above"),
+        }
     }
 }
 
@@ -132,7 +197,14 @@ impl<T: Copy + Send, M: MakeRow<T>> StatsSink for Table<T, M> {
         if std::mem::replace(&mut self.handed_out, true) {
             return Err(Error::Backend("a table hands out its writers once".into()));
         }
-        let mut slots = self.table.slots();
+        let mut slots: Vec<&mut [MaybeUninit<T>]> = match &mut self.storage {
+            Storage::GyroMajor(t) => t.slots(),
+            Storage::PerGyro(vecs) => vecs
+                .iter_mut()
+                .zip(&self.lens)
+                .map(|(v, &n)| &mut v.spare_capacity_mut()[..n])
+                .collect(),
+        };
         let filled = &self.filled;
         let makers = &self.makers;
         Ok(parts
@@ -180,10 +252,9 @@ pub fn collect(
     plans: &[Plan],
     stream: impl FnOnce(&mut dyn StatsSink) -> Result<()>,
 ) -> Result<Vec<Vec<RevStats>>> {
-    let mut table = Table::new(plans, vec![KeepStats; plans.len()]);
+    let mut table = Table::per_gyro(plans, vec![KeepStats; plans.len()]);
     stream(&mut table)?;
-    let (all, ranges) = table.finish()?;
-    Ok(ranges.into_iter().map(|r| all[r].to_vec()).collect())
+    table.finish_per_gyro()
 }
 
 #[cfg(test)]

@@ -18,6 +18,7 @@ pub(super) struct Compact {
 
 impl Compact {
     /// The constants for `reference` and a bound of `limit` (stored unit).
+    #[inline]
     pub(super) fn new(reference: f32, limit: f64) -> Compact {
         // Rounded down: the f32 test |e| ≤ limit then implies the f64 bound.
         let mut l = limit as f32;
@@ -100,6 +101,7 @@ pub(super) unsafe fn compact_body<S: Simd, const WRAP: bool, const OFFSET: bool>
 /// `wrap(x[i + w1] − x[i])` in f32: the offset form's reference candidate
 /// (any D of the span will do; how well it is computed only decides which
 /// form the span tries, never a result).
+#[inline]
 pub(super) fn first_d(x: &[f32], w1: usize, wrap: Option<Wrap32>) -> f32 {
     let d = x[w1] - x[0];
     match wrap {

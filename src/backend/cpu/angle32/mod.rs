@@ -316,14 +316,9 @@ pub fn span<S: Simd>(
     let mut rotation = Rotation::default();
     let q = 0.25 * k.scale;
     // The quarter-phase picks (rad), NaN where the instant is not in the data.
-    let picks_of = |rev: &Revolution| {
-        rev.picks.map(|p| match p {
-            Some(p) => phase::interpolate_pick(&p, |i| q * view.y4(i - base)),
-            None => f64::NAN,
-        })
-    };
+    let mut weights = phase::PickWeights::default();
     for (r, rev) in revs.iter().enumerate() {
-        let picks = picks_of(rev);
+        let picks = picks_at(&view, rev, q, base, &mut weights);
         // The predictor the sums are taken about ([`super::finish`]): y ≈
         // C cos φ + S sin φ with C, S from the picks (C = y(0) = −y(π),
         // S = y(π/2) = −y(3π/2)); a component whose picks fall outside a
@@ -333,7 +328,7 @@ pub fn span<S: Simd>(
         if cs.iter().any(|x| !x.is_finite()) {
             for other in [r + 1, r.wrapping_sub(1)] {
                 if let Some(o) = revs.get(other) {
-                    let borrowed = predictor(&picks_of(o));
+                    let borrowed = predictor(&picks_at(&view, o, q, base, &mut weights));
                     for (x, y) in cs.iter_mut().zip(borrowed) {
                         if !x.is_finite() {
                             *x = y;
@@ -372,6 +367,32 @@ pub fn span<S: Simd>(
         }
         out.push(rev, st);
     }
+}
+
+/// The quarter-phase picks (rad) of `rev`, NaN where the instant is not in
+/// the data. (A function with plain loops: the closures it replaced were
+/// not inlined into the SIMD entry points, a quarter of the time at 2
+/// rotations/s.)
+#[inline(always)]
+fn picks_at(
+    view: &View<'_>,
+    rev: &Revolution,
+    q: f64,
+    base: usize,
+    weights: &mut phase::PickWeights,
+) -> [f64; 4] {
+    let mut out = [f64::NAN; 4];
+    for (k, (o, p)) in out.iter_mut().zip(&rev.picks).enumerate() {
+        if let Some(p) = p {
+            let w = weights.of(k, p);
+            let mut values = [0.0; 4];
+            for (v, i) in values.iter_mut().zip(p.points()) {
+                *v = q * view.y4(i - base);
+            }
+            *o = phase::interpolate_points(p, &w, &values);
+        }
+    }
+    out
 }
 
 /// `[C, S]` from the quarter-phase picks `[y(0), y(π/2), y(π), y(3π/2)]`:

@@ -26,6 +26,7 @@ pub(super) struct View<'a> {
 }
 
 impl<'a> View<'a> {
+    #[inline]
     pub(super) fn new(k: &Angle32, b: &'a Buffers, compact: bool) -> View<'a> {
         match k.mode {
             LagMode::Even if compact => View {
@@ -52,6 +53,7 @@ impl<'a> View<'a> {
         }
     }
 
+    #[inline]
     pub(super) fn at(&self, o: usize) -> View<'a> {
         View {
             compact: self.compact,
@@ -63,6 +65,7 @@ impl<'a> View<'a> {
     }
 
     /// `4y` at window start `i`, in f64 from the exact parts (for the picks).
+    #[inline(always)]
     pub(super) fn y4(&self, i: usize) -> f64 {
         let f = f64::from;
         if self.compact {
