@@ -89,6 +89,14 @@ pub enum Error {
     /// Bad command-line usage detected after parsing.
     #[error("{0}")]
     Usage(String),
+    /// A channel cannot give an Allan deviation (too short, non-finite samples).
+    #[error("{path}: {reason}")]
+    Allan {
+        /// The data file (or manifest) concerned.
+        path: PathBuf,
+        /// What is wrong, naming the gyro.
+        reason: String,
+    },
 }
 
 impl Error {

@@ -11,6 +11,7 @@
 //! the shared f64 [`solve`] → outputs.
 #![deny(missing_docs)]
 
+pub mod allan;
 pub mod backend;
 pub mod batch;
 pub mod bench;

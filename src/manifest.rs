@@ -61,7 +61,8 @@ pub struct Site {
 pub struct GyroEntry {
     /// A unique name, used by `[[pair]]` and in outputs.
     pub name: String,
-    /// Signed turntable rate in rotations per second: + forward, − reverse.
+    /// Signed turntable rate in rotations per second: + forward, − reverse;
+    /// 0 for a static gyro (only `spinoff allan` takes those).
     pub rotation_hz: f64,
     /// Turntable angle at sample 0, degrees.
     #[serde(default)]
@@ -198,9 +199,11 @@ impl Manifest {
             if self.gyro[..i].iter().any(|o| o.name == g.name) {
                 return Err(bad(format!("gyro name `{}` is used twice", g.name)));
             }
-            if !g.rotation_hz.is_finite() || g.rotation_hz == 0.0 {
+            // 0 is a static gyro: valid for `spinoff allan`; `process`
+            // refuses it ([`crate::process::plan_recording`]).
+            if !g.rotation_hz.is_finite() {
                 return Err(bad(format!(
-                    "gyro `{}`: `rotation_hz` must be a non-zero rate (rotations per second, signed), got {}",
+                    "gyro `{}`: `rotation_hz` must be a finite rate (rotations per second, signed; 0 for a static gyro), got {}",
                     g.name, g.rotation_hz
                 )));
             }

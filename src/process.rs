@@ -134,6 +134,15 @@ pub fn plan_recording(recording: &Recording) -> Result<Vec<Plan>> {
     m.gyro
         .iter()
         .map(|g| {
+            if g.rotation_hz == 0.0 {
+                return Err(Error::Manifest {
+                    path: recording.manifest_path.clone(),
+                    reason: format!(
+                        "gyro `{}`: `rotation_hz` must be a non-zero rate for `process` (rotations per second, signed), got 0: a static gyro has no revolutions (its Allan deviation: `spinoff allan`)",
+                        g.name
+                    ),
+                });
+            }
             let plan = Plan::new(g, m.sample_rate_hz, recording.samples_per_gyro, m.quantity)
                 .map_err(|e| Error::recording(&recording.manifest_path, format!("gyro `{}`: {e}", g.name)))?;
             if plan.complete_revolutions() == 0 {

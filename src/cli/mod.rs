@@ -1,5 +1,6 @@
 //! Subcommands of the `spinoff` binary. Exit codes: 0 ok, 1 bad input, 2 usage.
 
+mod allan;
 mod batch;
 mod demo;
 mod import;
@@ -83,6 +84,8 @@ enum Command {
     Adapters,
     /// Convert a logged CSV into a recording (data.npy + manifest.toml), streaming.
     Import(import::ImportArgs),
+    /// Allan deviation of every gyro (static or rotating), with intervals and IEEE 952 coefficients.
+    Allan(allan::AllanArgs),
 }
 
 /// Options of `spinoff bench`.
@@ -115,6 +118,11 @@ struct BenchArgs {
     /// Also run benches/numpy_peer.py on the same file and print the ratio.
     #[arg(long)]
     vs_numpy: bool,
+    /// Time `spinoff allan` against allantools (benches/allantools_peer.py)
+    /// instead of the backends: octave τ on --gyros × --samples, all τ on
+    /// 10⁵ samples side by side and on 10⁷ alone.
+    #[arg(long)]
+    vs_allantools: bool,
     /// Skip the end-to-end `spinoff process` timing (kernels only).
     #[arg(long)]
     no_end_to_end: bool,
@@ -166,6 +174,7 @@ pub fn run(args: Args) -> Result<()> {
         Command::Info { manifest } => info::run(&manifest),
         Command::Bench(b) => bench(b),
         Command::Import(a) => import::run(a, quiet),
+        Command::Allan(a) => allan::run(&a, quiet),
         Command::Adapters => {
             let adapter = spinoff::gpu::probe()?;
             println!("{adapter}");
@@ -179,6 +188,26 @@ fn bench(b: BenchArgs) -> Result<()> {
     use spinoff::manifest::Layout;
     use spinoff::npy::Dtype;
     let defaults = BenchOptions::default();
+    if b.vs_allantools {
+        let o = spinoff::allan::bench::AllanBenchOptions {
+            gyros: b.gyros,
+            samples: b.samples,
+            all_samples: 100_000,
+            large_samples: 10_000_000,
+            runs: b.runs,
+            work_dir: b.work_dir.unwrap_or(defaults.work_dir),
+            peer: PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("benches/allantools_peer.py"),
+        };
+        let report = spinoff::allan::bench::run(&o)?;
+        if b.json {
+            let text = serde_json::to_string_pretty(&report)
+                .map_err(|e| spinoff::Error::Usage(e.to_string()))?;
+            println!("{text}");
+        } else {
+            println!("{report}");
+        }
+        return Ok(());
+    }
     let opts = BenchOptions {
         gyros: b.gyros,
         samples: b.samples,

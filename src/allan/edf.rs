@@ -1,0 +1,521 @@
+//! Confidence intervals: noise identification, equivalent degrees of freedom
+//! and χ² quantiles.
+//!
+//! The method is the one allantools implements (and Stable32 uses for its
+//! "ACF" noise identification), so the intervals can be compared to it:
+//!
+//! 1. **Noise type** α (the exponent of the rate's power spectrum, f^α:
+//!    +2 white phase, +1 flicker phase, 0 white rate = angle random walk,
+//!    −1 flicker rate = bias instability, −2 random-walk rate) from the lag-1
+//!    autocorrelation of the phase decimated by the averaging factor m,
+//!    quadratic trend removed, differenced until ρ < 0.25 (Riley & Greenhall
+//!    2004; allantools `autocorr_noise_id`). It needs 30 decimated points;
+//!    with fewer (the longest τ), the α of the nearest shorter τ that could be
+//!    identified is carried over ([`Interval::alpha_identified`] says which).
+//! 2. **EDF** by Greenhall's algorithm (Greenhall & Riley 2003, "Uncertainty
+//!    of stability variances based on finite differences"; allantools
+//!    `edf_greenhall`), for the overlapping, non-overlapping and modified
+//!    Allan variances. Where the algorithm has no case (α = +2 with
+//!    fewer than d+1 strides of data) the simple SP 1065 Table 5 formula is
+//!    used.
+//! 3. **Interval**: σ·√(edf/χ²(p_hi, edf)) … σ·√(edf/χ²(p_lo, edf)), the
+//!    1σ (68.27 %) two-sided interval (SP 1065 eq 45).
+
+use serde::Serialize;
+use std::f64::consts::LN_2;
+
+/// Which variance the EDF is for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Estimator {
+    /// Overlapping (stride 1) rather than non-overlapping (stride m).
+    pub overlapping: bool,
+    /// The modified variance (phase averaged over m samples).
+    pub modified: bool,
+}
+
+/// A confidence interval and how it was obtained.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Interval {
+    /// Lower end (same unit as the deviation).
+    pub lo: f64,
+    /// Upper end.
+    pub hi: f64,
+    /// Equivalent degrees of freedom.
+    pub edf: f64,
+    /// Noise exponent α used (+2 … −2).
+    pub alpha: i32,
+    /// Whether α was identified at this τ (false: carried from a shorter τ).
+    pub alpha_identified: bool,
+}
+
+/// The 1σ two-sided confidence level, erf(1/√2).
+pub const ONE_SIGMA: f64 = 0.682_689_492_137_085_9;
+
+/// Lag-1 autocorrelation noise identification of phase `x` at averaging
+/// factor `m` (allantools `autocorr_noise_id`, `dmax = 2`). `None` when the
+/// decimated series has fewer than 30 points.
+pub fn noise_alpha(x: &[f64], m: usize) -> Option<i32> {
+    let dec: Vec<f64> = x.iter().step_by(m.max(1)).copied().collect();
+    if dec.len() < 30 {
+        return None;
+    }
+    let mut v = detrend_quadratic(&dec);
+    let mut d = 0;
+    loop {
+        let r1 = lag1_acf(&v);
+        let rho = r1 / (1.0 + r1);
+        if rho < 0.25 || d >= 2 {
+            let alpha = -(2.0 * rho).round() as i32 - 2 * d + 2;
+            // Greenhall's EDF needs α + 2d > 1 for the Allan variance (d = 2).
+            return Some(alpha.clamp(-2, 2));
+        }
+        v = v.windows(2).map(|w| w[1] - w[0]).collect();
+        d += 1;
+        if v.len() < 3 {
+            return Some((2 - 2 * d).clamp(-2, 2));
+        }
+    }
+}
+
+/// Lag-1 autocorrelation about the mean (Riley 2004 eq 2).
+fn lag1_acf(x: &[f64]) -> f64 {
+    let n = x.len() as f64;
+    let mu = x.iter().sum::<f64>() / n;
+    let mut a = 0.0;
+    for w in x.windows(2) {
+        a += (w[0] - mu) * (w[1] - mu);
+    }
+    let b: f64 = x.iter().map(|v| (v - mu) * (v - mu)).sum();
+    if b == 0.0 { 0.0 } else { a / b }
+}
+
+/// `x` minus its least-squares quadratic in the index (orthogonal
+/// polynomials about the centre, so the fit stays well conditioned).
+fn detrend_quadratic(x: &[f64]) -> Vec<f64> {
+    let n = x.len();
+    let c = (n as f64 - 1.0) / 2.0;
+    // p0 = 1, p1 = t − c, p2 = (t − c)² − s2 with s2 = mean (t − c)².
+    let s2 = (n as f64 * n as f64 - 1.0) / 12.0;
+    let (mut a0, mut a1, mut a2, mut n1, mut n2) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    for (i, &v) in x.iter().enumerate() {
+        let t = i as f64 - c;
+        let p2 = t * t - s2;
+        a0 += v;
+        a1 += v * t;
+        n1 += t * t;
+        a2 += v * p2;
+        n2 += p2 * p2;
+    }
+    let b0 = a0 / n as f64;
+    let b1 = if n1 > 0.0 { a1 / n1 } else { 0.0 };
+    let b2 = if n2 > 0.0 { a2 / n2 } else { 0.0 };
+    x.iter()
+        .enumerate()
+        .map(|(i, &v)| {
+            let t = i as f64 - c;
+            v - b0 - b1 * t - b2 * (t * t - s2)
+        })
+        .collect()
+}
+
+/// Greenhall's EDF for a variance of difference order `d` (2: Allan) at
+/// averaging factor `m` over `n` phase points with noise exponent `alpha`.
+pub fn edf_greenhall(alpha: i32, d: i32, m: usize, n: usize, est: Estimator) -> f64 {
+    let mf = m as f64;
+    let f = if est.modified { 1.0 } else { mf };
+    let s = if est.overlapping { mf } else { 1.0 };
+    let df = d as f64;
+    let l = mf / f + mf * df;
+    let big_m = 1.0 + (s * (n as f64 - l) / mf).floor();
+    let j = big_m.min((df + 1.0) * s);
+    const J_MAX: f64 = 100.0;
+    let r = big_m / s;
+    let inv = if est.modified {
+        if j <= J_MAX {
+            basic_sum(j, big_m, s, 1.0, alpha, d) / (sz(0.0, 1.0, alpha, d).powi(2) * big_m)
+        } else if r > df + 1.0 {
+            let (a0, a1) = table1(alpha, d);
+            (a0 - a1 / r) / r
+        } else {
+            let mp = J_MAX / r;
+            basic_sum(J_MAX, J_MAX, mp, 1.0, alpha, d) / (sz(0.0, f, alpha, d).powi(2) * J_MAX)
+        }
+    } else if alpha <= 0 {
+        if j <= J_MAX {
+            let mp = if mf * (df + 1.0) <= J_MAX {
+                mf
+            } else {
+                f64::INFINITY
+            };
+            basic_sum(j, big_m, s, mp, alpha, d) / (sz(0.0, mp, alpha, d).powi(2) * big_m)
+        } else if r > df + 1.0 {
+            let (a0, a1) = table2(alpha, d);
+            (a0 - a1 / r) / r
+        } else {
+            let mp = J_MAX / r;
+            basic_sum(J_MAX, J_MAX, mp, f64::INFINITY, alpha, d)
+                / (sz(0.0, f64::INFINITY, alpha, d).powi(2) * J_MAX)
+        }
+    } else if alpha == 1 {
+        if j <= J_MAX {
+            basic_sum(j, big_m, s, mf, 1, d) / (sz(0.0, mf, 1, d).powi(2) * big_m)
+        } else if r > df + 1.0 {
+            let (a0, a1) = table2(alpha, d);
+            let (b0, b1) = table3(d);
+            (a0 - a1 / r) / ((b0 + b1 * mf.ln()).powi(2) * r)
+        } else {
+            let mp = J_MAX / r;
+            let (b0, b1) = table3(d);
+            basic_sum(J_MAX, J_MAX, mp, mp, 1, d) / ((b0 + b1 * mf.ln()).powi(2) * J_MAX)
+        }
+    } else {
+        // α = +2, unmodified.
+        if r.ceil() <= df {
+            return edf_simple(n, m, alpha);
+        }
+        let a0 = binom(4 * d, 2 * d) / binom(2 * d, d).powi(2);
+        let a1 = df / 2.0;
+        (a0 - a1 / r) / big_m
+    };
+    1.0 / inv
+}
+
+fn binom(n: i32, k: i32) -> f64 {
+    (0..k).fold(1.0, |acc, i| acc * (n - i) as f64 / (i + 1) as f64)
+}
+
+/// Greenhall 2003 eq 10.
+fn basic_sum(j: f64, big_m: f64, s: f64, f: f64, alpha: i32, d: i32) -> f64 {
+    let first = sz(0.0, f, alpha, d).powi(2);
+    let second = (1.0 - j / big_m) * sz(j / s, f, alpha, d).powi(2);
+    let mut third = 0.0;
+    for jj in 1..(j as i64) {
+        let jj = jj as f64;
+        third += 2.0 * (1.0 - jj / big_m) * sz(jj / s, f, alpha, d).powi(2);
+    }
+    first + second + third
+}
+
+/// Greenhall 2003 eq 9 (only d = 2 is used here; d = 1 and 3 for completeness).
+fn sz(t: f64, f: f64, alpha: i32, d: i32) -> f64 {
+    let x = |u: f64| sx(u, f, alpha);
+    match d {
+        1 => 2.0 * x(t) - x(t - 1.0) - x(t + 1.0),
+        2 => 6.0 * x(t) - 4.0 * x(t - 1.0) - 4.0 * x(t + 1.0) + x(t - 2.0) + x(t + 2.0),
+        _ => {
+            20.0 * x(t) - 15.0 * x(t - 1.0) - 15.0 * x(t + 1.0)
+                + 6.0 * x(t - 2.0)
+                + 6.0 * x(t + 2.0)
+                - x(t - 3.0)
+                - x(t + 3.0)
+        }
+    }
+}
+
+/// Greenhall 2003 eq 8.
+fn sx(t: f64, f: f64, alpha: i32) -> f64 {
+    if f.is_infinite() {
+        return sw(t, alpha + 2);
+    }
+    f * f * (2.0 * sw(t, alpha) - sw(t - 1.0 / f, alpha) - sw(t + 1.0 / f, alpha))
+}
+
+/// Greenhall 2003 eq 7.
+fn sw(t: f64, alpha: i32) -> f64 {
+    let a = t.abs();
+    let tlog = |p: i32| if t == 0.0 { 0.0 } else { t.powi(p) * a.ln() };
+    match alpha {
+        2 => -a,
+        1 => tlog(2),
+        0 => a.powi(3),
+        -1 => tlog(4),
+        -2 => a.powi(5),
+        -3 => tlog(6),
+        _ => a.powi(7),
+    }
+}
+
+fn table1(alpha: i32, d: i32) -> (f64, f64) {
+    const T: [[(f64, f64); 3]; 7] = [
+        [
+            (2.0 / 3.0, 1.0 / 3.0),
+            (7.0 / 9.0, 1.0 / 2.0),
+            (22.0 / 25.0, 2.0 / 3.0),
+        ],
+        [(0.840, 0.345), (0.997, 0.616), (1.141, 0.843)],
+        [(1.079, 0.368), (1.033, 0.607), (1.184, 0.848)],
+        [(-1.0, -1.0), (1.048, 0.534), (1.180, 0.816)],
+        [(-1.0, -1.0), (1.302, 0.535), (1.175, 0.777)],
+        [(-1.0, -1.0), (-1.0, -1.0), (1.194, 0.703)],
+        [(-1.0, -1.0), (-1.0, -1.0), (1.489, 0.702)],
+    ];
+    T[(2 - alpha) as usize][(d - 1) as usize]
+}
+
+fn table2(alpha: i32, d: i32) -> (f64, f64) {
+    const T: [[(f64, f64); 3]; 7] = [
+        [
+            (3.0 / 2.0, 1.0 / 2.0),
+            (35.0 / 18.0, 1.0),
+            (231.0 / 100.0, 3.0 / 2.0),
+        ],
+        [(78.6, 25.2), (790.0, 410.0), (9950.0, 6520.0)],
+        [
+            (2.0 / 3.0, 1.0 / 6.0),
+            (2.0 / 3.0, 1.0 / 3.0),
+            (7.0 / 9.0, 1.0 / 2.0),
+        ],
+        [(-1.0, -1.0), (0.852, 0.375), (0.997, 0.617)],
+        [(-1.0, -1.0), (1.079, 0.368), (1.033, 0.607)],
+        [(-1.0, -1.0), (-1.0, -1.0), (1.053, 0.553)],
+        [(-1.0, -1.0), (-1.0, -1.0), (1.302, 0.535)],
+    ];
+    T[(2 - alpha) as usize][(d - 1) as usize]
+}
+
+fn table3(d: i32) -> (f64, f64) {
+    [(6.0, 4.0), (15.23, 12.0), (47.8, 40.0)][(d - 1) as usize]
+}
+
+/// SP 1065 Table 5: the simple EDF approximations (Stein 1985).
+pub fn edf_simple(n: usize, m: usize, alpha: i32) -> f64 {
+    let (n, m) = (n as f64, m as f64);
+    match alpha {
+        2 => (n + 1.0) * (n - 2.0 * m) / (2.0 * (n - m)),
+        1 => {
+            let a = (n - 1.0) / (2.0 * m);
+            let b = (2.0 * m + 1.0) * (n - 1.0) / 4.0;
+            (a.ln() * b.ln()).sqrt().exp()
+        }
+        0 => {
+            (3.0 * (n - 1.0) / (2.0 * m) - 2.0 * (n - 2.0) / n)
+                * (4.0 * m * m / (4.0 * m * m + 5.0))
+        }
+        -1 if m == 1.0 => 2.0 * (n - 2.0) / (2.3 * n - 4.9),
+        -1 => 5.0 * n * n / (4.0 * m * (n + 3.0 * m)),
+        _ => {
+            (n - 2.0) / (m * (n - 3.0).powi(2))
+                * ((n - 1.0).powi(2) - 3.0 * m * (n - 1.0) + 4.0 * m * m)
+        }
+    }
+}
+
+/// The `ci`-level two-sided interval of a deviation `dev` with `edf`
+/// degrees of freedom (allantools `confidence_interval`, SP 1065 eq 45).
+pub fn interval(dev: f64, edf: f64, ci: f64) -> (f64, f64) {
+    let p_lo = ci.min(1.0 - ci) / 2.0;
+    let p_hi = 1.0 - p_lo;
+    let chi_lo = chi2_ppf(p_lo, edf);
+    let chi_hi = chi2_ppf(p_hi, edf);
+    (dev * (edf / chi_hi).sqrt(), dev * (edf / chi_lo).sqrt())
+}
+
+/// The χ² quantile: x with P(χ²_k ≤ x) = p, for real k > 0.
+///
+/// Wilson–Hilferty start, then Newton on the regularised incomplete gamma
+/// function (relative accuracy ~1e-12); above k = 10⁶ Wilson–Hilferty
+/// alone (its relative error there is below 1e-9).
+pub fn chi2_ppf(p: f64, k: f64) -> f64 {
+    let z = normal_ppf(p);
+    let h = 2.0 / (9.0 * k);
+    let mut x = k * (1.0 - h + z * h.sqrt()).powi(3);
+    if k > 1e6 {
+        return x;
+    }
+    if !(x > 0.0) {
+        x = k * 0.01;
+    }
+    let a = k / 2.0;
+    let lg = ln_gamma(a);
+    for _ in 0..100 {
+        let y = x / 2.0;
+        let f = gamma_p(a, y) - p;
+        // d/dx P(a, x/2) = (x/2)^(a−1) e^(−x/2) / (2 Γ(a)).
+        let dens = ((a - 1.0) * y.ln() - y - lg).exp() / 2.0;
+        if dens <= 0.0 || !dens.is_finite() {
+            break;
+        }
+        let mut step = f / dens;
+        if step > 0.9 * x {
+            step = 0.9 * x;
+        }
+        x -= step;
+        if step.abs() <= 1e-14 * x {
+            break;
+        }
+    }
+    x
+}
+
+/// The standard normal quantile (Acklam's rational approximation refined by
+/// one Halley step on erfc; |error| < 1e-14).
+pub fn normal_ppf(p: f64) -> f64 {
+    const A: [f64; 6] = [
+        -3.969683028665376e1,
+        2.209460984245205e2,
+        -2.759285104469687e2,
+        1.383577518672690e2,
+        -3.066479806614716e1,
+        2.506628277459239,
+    ];
+    const B: [f64; 5] = [
+        -5.447609879822406e1,
+        1.615858368580409e2,
+        -1.556989798598866e2,
+        6.680131188771972e1,
+        -1.328068155288572e1,
+    ];
+    const C: [f64; 6] = [
+        -7.784894002430293e-3,
+        -3.223964580411365e-1,
+        -2.400758277161838,
+        -2.549732539343734,
+        4.374664141464968,
+        2.938163982698783,
+    ];
+    const D: [f64; 4] = [
+        7.784695709041462e-3,
+        3.224671290700398e-1,
+        2.445134137142996,
+        3.754408661907416,
+    ];
+    let q = p.min(1.0 - p);
+    let mut x = if q < 0.02425 {
+        let r = (-2.0 * q.ln()).sqrt();
+        -(((((C[0] * r + C[1]) * r + C[2]) * r + C[3]) * r + C[4]) * r + C[5])
+            / ((((D[0] * r + D[1]) * r + D[2]) * r + D[3]) * r + 1.0)
+    } else {
+        let u = q - 0.5;
+        let r = u * u;
+        (((((A[0] * r + A[1]) * r + A[2]) * r + A[3]) * r + A[4]) * r + A[5]) * u
+            / (((((B[0] * r + B[1]) * r + B[2]) * r + B[3]) * r + B[4]) * r + 1.0)
+    };
+    // Halley refinement: Φ(x) = erfc(−x/√2)/2.
+    let e = 0.5 * erfc(-x / std::f64::consts::SQRT_2) - q;
+    let u = e * (2.0 * std::f64::consts::PI).sqrt() * (x * x / 2.0).exp();
+    x -= u / (1.0 + x * u / 2.0);
+    if p > 0.5 { -x } else { x }
+}
+
+/// Complementary error function (W. J. Cody's rational approximations via
+/// the incomplete gamma function: erfc(x) = Q(1/2, x²) for x ≥ 0).
+fn erfc(x: f64) -> f64 {
+    if x < 0.0 {
+        2.0 - erfc(-x)
+    } else {
+        1.0 - gamma_p(0.5, x * x)
+    }
+}
+
+/// ln Γ(x), Lanczos (g = 7, n = 9), relative error ~1e-15.
+pub fn ln_gamma(x: f64) -> f64 {
+    const G: [f64; 9] = [
+        0.999_999_999_999_809_9,
+        676.520_368_121_885_1,
+        -1_259.139_216_722_402_8,
+        771.323_428_777_653_1,
+        -176.615_029_162_140_6,
+        12.507_343_278_686_905,
+        -0.138_571_095_265_720_12,
+        9.984_369_578_019_572e-6,
+        1.505_632_735_149_311_6e-7,
+    ];
+    if x < 0.5 {
+        let pi = std::f64::consts::PI;
+        return (pi / (pi * x).sin()).ln() - ln_gamma(1.0 - x);
+    }
+    let x = x - 1.0;
+    let mut a = G[0];
+    let t = x + 7.5;
+    for (i, g) in G.iter().enumerate().skip(1) {
+        a += g / (x + i as f64);
+    }
+    0.5 * (2.0 * std::f64::consts::PI).ln() + (x + 0.5) * t.ln() - t + a.ln()
+}
+
+/// The regularised lower incomplete gamma function P(a, x) (series below
+/// x < a + 1, Lentz continued fraction above; Numerical Recipes §6.2).
+pub fn gamma_p(a: f64, x: f64) -> f64 {
+    if x <= 0.0 {
+        return 0.0;
+    }
+    let lg = ln_gamma(a);
+    if x < a + 1.0 {
+        let mut sum = 1.0 / a;
+        let mut term = sum;
+        let mut ap = a;
+        for _ in 0..100_000 {
+            ap += 1.0;
+            term *= x / ap;
+            sum += term;
+            if term.abs() < sum.abs() * 1e-16 {
+                break;
+            }
+        }
+        (sum.ln() - x + a * x.ln() - lg).exp()
+    } else {
+        let tiny = 1e-300;
+        let mut b = x + 1.0 - a;
+        let mut c = 1.0 / tiny;
+        let mut d = 1.0 / b;
+        let mut h = d;
+        for i in 1..100_000 {
+            let an = -(i as f64) * (i as f64 - a);
+            b += 2.0;
+            d = an * d + b;
+            if d.abs() < tiny {
+                d = tiny;
+            }
+            c = b + an / c;
+            if c.abs() < tiny {
+                c = tiny;
+            }
+            d = 1.0 / d;
+            let del = d * c;
+            h *= del;
+            if (del - 1.0).abs() < 1e-16 {
+                break;
+            }
+        }
+        1.0 - (-x + a * x.ln() - lg).exp() * h
+    }
+}
+
+/// ln 2, re-exported for the fit's flicker floor (σ² = 2 ln 2 · h₋₁).
+pub const LN2: f64 = LN_2;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn chi2_quantiles_match_tables() {
+        // scipy.stats.chi2.ppf values, printed to 13 digits.
+        let (lo, hi) = (0.158_655_253_931_457_07, 0.841_344_746_068_542_9);
+        let cases = [
+            (lo, 1.0, 4.006_950_463_364e-2),
+            (hi, 1.0, 1.986_996_713_316),
+            (lo, 10.0, 5.680_617_711_186),
+            (hi, 10.0, 14.325_506_344_52),
+            (hi, 1000.0, 1044.706_481_301),
+            (lo, 2.5, 0.574_258_103_494_8),
+            (hi, 37.3, 45.860_643_909_43),
+            (lo, 50_000.0, 49_683.774_342_76),
+        ];
+        for (p, k, want) in cases {
+            let got = chi2_ppf(p, k);
+            // 13 printed digits, but the Newton stop is 1e-12 relative on P:
+            // 1e-10 relative on x is what a CI (used to 1 %) could ever need.
+            assert!(
+                ((got - want) / want).abs() < 1e-10,
+                "chi2_ppf({p}, {k}) = {got}, want {want}"
+            );
+        }
+    }
+
+    #[test]
+    fn normal_quantile_of_one_sigma() {
+        let p = (1.0 - ONE_SIGMA) / 2.0;
+        assert!((normal_ppf(p) + 1.0).abs() < 1e-13, "{}", normal_ppf(p));
+    }
+}

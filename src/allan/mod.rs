@@ -1,0 +1,295 @@
+//! Allan deviation of gyro rates (IEEE Std 952 / 1554, NIST SP 1065).
+//!
+//! A channel becomes a phase series x (rad, [`series`]); every estimator
+//! is a finite difference of x at an averaging factor m, τ = m·τ0:
+//!
+//! | [`Kind`] | estimator | τ set | cost |
+//! |---|---|---|---|
+//! | `oadev` | overlapping Allan (SP 1065 eq 11) | octave, decade | O(N) per τ ([`octave`]) |
+//! | `oadev` | same | all | O(N log² N) for all τ ([`fft`]) |
+//! | `adev` | non-overlapping (eq 7) | any | O(N/m) per τ |
+//! | `mdev` | modified (eq 14) | octave, decade (all: O(N) per τ) | O(N) per τ, running prefix sum |
+//!
+//! Each point carries its number of terms and a 1σ confidence interval
+//! from Greenhall's EDF with lag-1 autocorrelation noise identification
+//! ([`edf`]); [`fit`] reads the IEEE 952 coefficients off the curve.
+//! Gyros and τ are computed in parallel. Memory: one f64 phase series per
+//! gyro being worked on (8 bytes × N per rayon worker), plus the output —
+//! the recording itself stays in its memory map.
+
+pub mod bench;
+pub mod edf;
+pub mod fft;
+pub mod fit;
+pub mod octave;
+pub mod output;
+pub mod series;
+
+use rayon::prelude::*;
+use serde::Serialize;
+
+/// Which deviation.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Kind {
+    /// Overlapping Allan deviation (the default; IEEE 952's curve).
+    Oadev,
+    /// Non-overlapping Allan deviation.
+    Adev,
+    /// Modified Allan deviation.
+    Mdev,
+}
+
+impl Kind {
+    /// The name written in outputs.
+    pub fn name(self) -> &'static str {
+        match self {
+            Kind::Oadev => "oadev",
+            Kind::Adev => "adev",
+            Kind::Mdev => "mdev",
+        }
+    }
+
+    fn estimator(self) -> edf::Estimator {
+        edf::Estimator {
+            overlapping: self != Kind::Adev,
+            modified: self == Kind::Mdev,
+        }
+    }
+}
+
+/// Which averaging factors m (τ = m·τ0), as allantools and Stable32 name them.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Taus {
+    /// m = 1, 2, 4, 8, …
+    Octave,
+    /// m = 1, 2, 4, 10, 20, 40, 100, …
+    Decade,
+    /// Every m with at least one term.
+    All,
+}
+
+/// One τ of a curve.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Point {
+    /// Averaging factor m.
+    pub m: usize,
+    /// τ = m·τ0, s.
+    pub tau_s: f64,
+    /// Number of terms in the estimator's sum.
+    pub terms: usize,
+    /// The deviation, in the series' unit per second (rad/s for a gyro).
+    pub dev: f64,
+    /// The 1σ confidence interval and its EDF.
+    pub ci: edf::Interval,
+    /// Bound on the relative error of `dev²` from the FFT path (0: summed directly).
+    pub rel_err_bound: f64,
+}
+
+/// A deviation at a set of τ.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Curve {
+    /// The estimator.
+    pub kind: Kind,
+    /// The sample interval τ0, s.
+    pub tau0_s: f64,
+    /// Phase points the curve was computed from.
+    pub phase_points: usize,
+    /// One point per τ, increasing.
+    pub points: Vec<Point>,
+}
+
+/// A series too short for a single τ.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct TooShort {
+    /// Phase points available.
+    pub phase_points: usize,
+    /// Phase points the estimator needs at m = 1.
+    pub needed: usize,
+}
+
+impl std::fmt::Display for TooShort {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} phase points: too short for a single τ (the estimator needs at least {})",
+            self.phase_points, self.needed
+        )
+    }
+}
+
+/// The averaging factors of `taus` that give `kind` at least one term over
+/// `n` phase points (allantools' `tau_generator` lists, then filtered).
+pub fn factors(taus: Taus, n: usize, kind: Kind) -> Vec<usize> {
+    let mut ms: Vec<usize> = match taus {
+        Taus::Octave => (0..usize::BITS)
+            .map(|k| 1usize << k)
+            .take_while(|&m| m < n)
+            .collect(),
+        Taus::Decade => {
+            let mut v = Vec::new();
+            let mut p = 1usize;
+            while p < n {
+                v.extend([p, 2 * p, 4 * p]);
+                p = p.saturating_mul(10);
+            }
+            v
+        }
+        Taus::All => (1..n).collect(),
+    };
+    ms.retain(|&m| octave::terms(kind, n, m) >= 1);
+    ms
+}
+
+/// The `kind` deviation of phase `x` (sampled every `tau0_s`) at `taus`.
+pub fn curve(x: &[f64], tau0_s: f64, kind: Kind, taus: Taus) -> Result<Curve, TooShort> {
+    let n = x.len();
+    let ms = factors(taus, n, kind);
+    if ms.is_empty() {
+        return Err(TooShort {
+            phase_points: n,
+            needed: 3,
+        });
+    }
+    let (sums, bounds): (Vec<f64>, Vec<f64>) = if kind == Kind::Oadev && taus == Taus::All {
+        let m_max = *ms.last().expect("non-empty");
+        fft::overlapping_all(x, m_max)
+    } else {
+        ms.par_iter()
+            .map(|&m| (octave::sum_of_squares(kind, x, m), 0.0))
+            .unzip()
+    };
+    let est = kind.estimator();
+    let alphas: Vec<Option<i32>> = ms.par_iter().map(|&m| edf::noise_alpha(x, m)).collect();
+    // Carry the nearest shorter τ's identification to τ that cannot be identified.
+    let mut last = 0; // white rate (ARW) when nothing could be identified
+    let alphas: Vec<(i32, bool)> = alphas
+        .into_iter()
+        .map(|a| match a {
+            Some(a) => {
+                last = a;
+                (a, true)
+            }
+            None => (last, false),
+        })
+        .collect();
+    let points = ms
+        .par_iter()
+        .zip(sums.par_iter().zip(&bounds))
+        .zip(&alphas)
+        .map(|((&m, (&s, &bound)), &(alpha, identified))| {
+            let terms = octave::terms(kind, n, m);
+            let tau = m as f64 * tau0_s;
+            let var = match kind {
+                Kind::Mdev => s / (2.0 * (m as f64).powi(2) * tau * tau * terms as f64),
+                _ => s / (2.0 * tau * tau * terms as f64),
+            };
+            let dev = var.max(0.0).sqrt();
+            let edf = edf::edf_greenhall(alpha, 2, m, n, est);
+            let (lo, hi) = edf::interval(dev, edf, edf::ONE_SIGMA);
+            Point {
+                m,
+                tau_s: tau,
+                terms,
+                dev,
+                ci: edf::Interval {
+                    lo,
+                    hi,
+                    edf,
+                    alpha,
+                    alpha_identified: identified,
+                },
+                rel_err_bound: bound,
+            }
+        })
+        .collect();
+    Ok(Curve {
+        kind,
+        tau0_s,
+        phase_points: n,
+        points,
+    })
+}
+
+/// The overlapping Allan deviation at octave τ of a frequency-analogue
+/// series `y` (one value per `tau0_s`: a per-revolution tilt, frame rate or
+/// rate offset), in `y`'s unit.
+pub fn of_series(y: &[f64], tau0_s: f64) -> Result<Curve, TooShort> {
+    let x = series::frequency_to_phase(y, tau0_s);
+    let mut c = curve(&x, tau0_s, Kind::Oadev, Taus::Octave)?;
+    // The deviation of a frequency-analogue series is in its own unit:
+    // (Δx/τ) with x = Σ y·τ0 is y's unit.
+    c.phase_points = x.len();
+    Ok(c)
+}
+
+/// rad/s → °/h.
+pub const RAD_S_TO_DEG_H: f64 = 180.0 / std::f64::consts::PI * 3600.0;
+
+/// One gyro's result.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct GyroAllan {
+    /// The gyro's name.
+    pub name: String,
+    /// Its signed turntable rate (0: static), rotations/s.
+    pub rotation_hz: f64,
+    /// The requested curve, in rad/s.
+    pub curve: Curve,
+    /// The IEEE 952 coefficients.
+    pub coefficients: fit::Coefficients,
+    /// Which curve the coefficients were fitted on (`oadev`, or `adev`
+    /// when that was asked for; MDEV has other coefficients).
+    pub fitted_on: Kind,
+}
+
+/// The `kind` deviation at `taus` of every gyro of `recording`, in
+/// parallel; refuses non-finite samples and too-short channels, naming the
+/// data file and the gyro.
+pub fn of_recording(
+    recording: &crate::recording::Recording,
+    kind: Kind,
+    taus: Taus,
+) -> crate::Result<Vec<GyroAllan>> {
+    let m = &recording.manifest;
+    let fs = m.sample_rate_hz;
+    let tau0 = 1.0 / fs;
+    (0..recording.gyros())
+        .into_par_iter()
+        .map(|g| {
+            let entry = &m.gyro[g];
+            let bad = |reason: String| crate::Error::Allan {
+                path: recording.data_path().to_path_buf(),
+                reason: format!("gyro `{}`: {reason}", entry.name),
+            };
+            let channel = recording.channel(g)?;
+            let x = series::phase_rad(&channel, fs).map_err(|nf| {
+                bad(format!(
+                    "{} non-finite sample(s), the first at index {}: the Allan deviation is not defined across a gap (cut the recording there)",
+                    nf.count, nf.first
+                ))
+            })?;
+            let c = curve(&x, tau0, kind, taus).map_err(|e| bad(e.to_string()))?;
+            let fitted_on = if kind == Kind::Mdev { Kind::Oadev } else { kind };
+            let fit_curve = if fitted_on == kind {
+                None
+            } else {
+                Some(curve(&x, tau0, fitted_on, taus).map_err(|e| bad(e.to_string()))?)
+            };
+            let pts: Vec<(f64, f64, f64)> = fit_curve
+                .as_ref()
+                .unwrap_or(&c)
+                .points
+                .iter()
+                .map(|p| (p.tau_s, p.dev * RAD_S_TO_DEG_H, p.ci.edf))
+                .collect();
+            Ok(GyroAllan {
+                name: entry.name.clone(),
+                rotation_hz: entry.rotation_hz,
+                coefficients: fit::fit(&pts),
+                curve: c,
+                fitted_on,
+            })
+        })
+        .collect()
+}
