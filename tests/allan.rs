@@ -608,3 +608,93 @@ fn bad_input_is_refused_clearly() {
         assert!(rec.path("a").join(f).is_file(), "{f}");
     }
 }
+
+// ---------------------------------------------------------------- process
+
+/// `spinoff process` writes `allan.csv`: the Allan deviation of each
+/// gyro's per-revolution series with τ0 = one period. Checked at τ0 against
+/// the two-sample formula applied by hand to `revolutions.csv`:
+/// σ²(τ0) = Σ (y[k+1] − y[k])² / (2 (n − 1)).
+#[test]
+fn process_writes_the_allan_deviation_of_its_per_revolution_series() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = dir.path().join("rec");
+    let (code, _, err) = spinoff(&[
+        "--quiet",
+        "simulate",
+        "patent-example",
+        "-o",
+        rec.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let out = dir.path().join("res");
+    let (code, _, err) = spinoff(&[
+        "--quiet",
+        "process",
+        rec.join("manifest.toml").to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--backend",
+        "cpu",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let revs = std::fs::read_to_string(out.join("revolutions.csv")).unwrap();
+    let mut lines = revs.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let (gn, cz, ok, done) = (
+        col("gyro_name"),
+        col("tilt_z_urad"),
+        col("valid"),
+        col("complete"),
+    );
+    let rows: Vec<Vec<String>> = lines
+        .map(|l| l.split(',').map(String::from).collect())
+        .collect();
+    let allan_csv = std::fs::read_to_string(out.join("allan.csv")).unwrap();
+    assert!(allan_csv.starts_with(allan::revolutions::HEADER));
+    let mut checked = 0;
+    let names: Vec<String> = {
+        let mut v: Vec<String> = rows.iter().map(|r| r[gn].clone()).collect();
+        v.dedup();
+        v
+    };
+    for name in names {
+        let y: Vec<f64> = rows
+            .iter()
+            .filter(|r| r[gn] == name && r[ok] == "1" && r[done] == "1")
+            .map(|r| r[cz].parse().unwrap())
+            .collect();
+        let n = y.len();
+        let s: f64 = y.windows(2).map(|w| (w[1] - w[0]).powi(2)).sum();
+        let want = (s / (2.0 * (n - 1) as f64)).sqrt();
+        let row: Vec<&str> = allan_csv
+            .lines()
+            .find(|l| l.starts_with(&format!("gyro,{name},tilt_z_urad,")))
+            .unwrap_or_else(|| panic!("no tilt_z_urad row for {name}"))
+            .split(',')
+            .collect();
+        assert_eq!(row[3].parse::<usize>().unwrap(), n, "{name}: revolutions");
+        let got: f64 = row[6].parse().unwrap();
+        // Same differences in another order (through the phase x = Σ y τ0
+        // and its second differences): a few ε of |x|/|Δy| ≤ 1e-10.
+        assert!(
+            ((got - want) / want).abs() < 1e-9,
+            "{name}: {got} vs {want}"
+        );
+        for series in [
+            "rate_offset_deg_h",
+            "tilt_x_urad",
+            "frame_rate_x_deg_h",
+            "frame_rate_z_deg_h",
+        ] {
+            assert!(
+                allan_csv.contains(&format!("gyro,{name},{series},")),
+                "{name} {series}"
+            );
+        }
+        checked += 1;
+    }
+    assert!(checked >= 2, "{checked} gyros");
+    assert!(allan_csv.contains(",omega_x_deg_h,"), "pair rows");
+}

@@ -12,6 +12,8 @@
 //!    2004; allantools `autocorr_noise_id`). It needs 30 decimated points;
 //!    with fewer (the longest τ), the α of the nearest shorter τ that could be
 //!    identified is carried over ([`Interval::alpha_identified`] says which).
+//!    Beyond 2¹⁶ decimated points only the first 2¹⁶ are read (see
+//!    [`noise_alpha`]).
 //! 2. **EDF** by Greenhall's algorithm (Greenhall & Riley 2003, "Uncertainty
 //!    of stability variances based on finite differences"; allantools
 //!    `edf_greenhall`), for the overlapping, non-overlapping and modified
@@ -48,56 +50,109 @@ pub struct Interval {
     pub alpha_identified: bool,
 }
 
+/// Most decimated points the noise identification reads.
+pub const NOISE_ID_MAX_POINTS: usize = 1 << 16;
+
 /// The 1σ two-sided confidence level, erf(1/√2).
 pub const ONE_SIGMA: f64 = 0.682_689_492_137_085_9;
 
 /// Lag-1 autocorrelation noise identification of phase `x` at averaging
 /// factor `m` (allantools `autocorr_noise_id`, `dmax = 2`). `None` when the
 /// decimated series has fewer than 30 points.
+///
+/// Two passes over x[::m] and no allocation: the first for the quadratic
+/// trend, the second for the lag-1 autocorrelations of the residual and of
+/// its first and second differences at once (each about its own mean, as
+/// Riley 2004 eq 2).
 pub fn noise_alpha(x: &[f64], m: usize) -> Option<i32> {
-    let dec: Vec<f64> = x.iter().step_by(m.max(1)).copied().collect();
-    if dec.len() < 30 {
+    let m = m.max(1);
+    let n = x.len().div_ceil(m);
+    if n < 30 {
         return None;
     }
-    let mut v = detrend_quadratic(&dec);
-    let mut d = 0;
-    loop {
-        let r1 = lag1_acf(&v);
-        let rho = r1 / (1.0 + r1);
+    // At most the first 2¹⁶ decimated points: ρ's standard error is then
+    // ≤ 1/√65536 ≈ 0.004, far inside the 0.25 spacing of the decision
+    // levels; below that length (every test against allantools) the
+    // result is allantools' exactly.
+    let n = n.min(NOISE_ID_MAX_POINTS);
+    let (b0, b1, b2, c, s2) = quadratic_fit(x, m, n);
+    let resid = |i: usize| {
+        let t = i as f64 - c;
+        x[i * m] - b0 - b1 * t - b2 * (t * t - s2)
+    };
+    let mut acf = [Lag1::default(); 3];
+    let (mut r1, mut r2) = (0.0, 0.0); // the previous residual and first difference
+    for i in 0..n {
+        let r = resid(i);
+        acf[0].push(r);
+        if i >= 1 {
+            let d = r - r1;
+            acf[1].push(d);
+            if i >= 2 {
+                acf[2].push(d - r2);
+            }
+            r2 = d;
+        }
+        r1 = r;
+    }
+    for (d, a) in acf.iter().enumerate() {
+        let rho = {
+            let r = a.value();
+            r / (1.0 + r)
+        };
         if rho < 0.25 || d >= 2 {
-            let alpha = -(2.0 * rho).round() as i32 - 2 * d + 2;
+            let alpha = -(2.0 * rho).round() as i32 - 2 * d as i32 + 2;
             // Greenhall's EDF needs α + 2d > 1 for the Allan variance (d = 2).
             return Some(alpha.clamp(-2, 2));
         }
-        v = v.windows(2).map(|w| w[1] - w[0]).collect();
-        d += 1;
-        if v.len() < 3 {
-            return Some((2 - 2 * d).clamp(-2, 2));
+    }
+    None
+}
+
+/// Running sums for a lag-1 autocorrelation about the mean.
+#[derive(Clone, Copy, Default)]
+struct Lag1 {
+    n: f64,
+    sum: f64,
+    sum_sq: f64,
+    sum_lag: f64,
+    first: f64,
+    last: f64,
+}
+
+impl Lag1 {
+    fn push(&mut self, v: f64) {
+        if self.n == 0.0 {
+            self.first = v;
+        } else {
+            self.sum_lag += self.last * v;
         }
+        self.n += 1.0;
+        self.sum += v;
+        self.sum_sq += v * v;
+        self.last = v;
+    }
+
+    /// Σ(x_i − μ)(x_{i+1} − μ) / Σ(x_i − μ)², expanded (the residuals have
+    /// a mean near 0, so nothing cancels).
+    fn value(&self) -> f64 {
+        let mu = self.sum / self.n;
+        let a = self.sum_lag - mu * ((self.sum - self.last) + (self.sum - self.first))
+            + (self.n - 1.0) * mu * mu;
+        let b = self.sum_sq - self.n * mu * mu;
+        if b == 0.0 { 0.0 } else { a / b }
     }
 }
 
-/// Lag-1 autocorrelation about the mean (Riley 2004 eq 2).
-fn lag1_acf(x: &[f64]) -> f64 {
-    let n = x.len() as f64;
-    let mu = x.iter().sum::<f64>() / n;
-    let mut a = 0.0;
-    for w in x.windows(2) {
-        a += (w[0] - mu) * (w[1] - mu);
-    }
-    let b: f64 = x.iter().map(|v| (v - mu) * (v - mu)).sum();
-    if b == 0.0 { 0.0 } else { a / b }
-}
-
-/// `x` minus its least-squares quadratic in the index (orthogonal
-/// polynomials about the centre, so the fit stays well conditioned).
-fn detrend_quadratic(x: &[f64]) -> Vec<f64> {
-    let n = x.len();
+/// Least-squares quadratic in the index of x[::m] (n points), in orthogonal
+/// polynomials about the centre c: returns (b0, b1, b2, c, s2), the fit
+/// being b0 + b1·t + b2·(t² − s2) with t = i − c.
+fn quadratic_fit(x: &[f64], m: usize, n: usize) -> (f64, f64, f64, f64, f64) {
     let c = (n as f64 - 1.0) / 2.0;
-    // p0 = 1, p1 = t − c, p2 = (t − c)² − s2 with s2 = mean (t − c)².
     let s2 = (n as f64 * n as f64 - 1.0) / 12.0;
     let (mut a0, mut a1, mut a2, mut n1, mut n2) = (0.0, 0.0, 0.0, 0.0, 0.0);
-    for (i, &v) in x.iter().enumerate() {
+    for i in 0..n {
+        let v = x[i * m];
         let t = i as f64 - c;
         let p2 = t * t - s2;
         a0 += v;
@@ -109,13 +164,7 @@ fn detrend_quadratic(x: &[f64]) -> Vec<f64> {
     let b0 = a0 / n as f64;
     let b1 = if n1 > 0.0 { a1 / n1 } else { 0.0 };
     let b2 = if n2 > 0.0 { a2 / n2 } else { 0.0 };
-    x.iter()
-        .enumerate()
-        .map(|(i, &v)| {
-            let t = i as f64 - c;
-            v - b0 - b1 * t - b2 * (t * t - s2)
-        })
-        .collect()
+    (b0, b1, b2, c, s2)
 }
 
 /// Greenhall's EDF for a variance of difference order `d` (2: Allan) at

@@ -21,18 +21,21 @@
 //! makes E = Σx² (which sets every rounding error here) as small as it can
 //! be.
 //!
-//! **Precision.** An FFT of length P computes each output to within
-//! c·ε·log₂P of the L2 norms involved (Higham, *Accuracy and Stability*,
-//! §24.1); for a correlation through FFTs the worst case per output is
-//! ≈ 3·c·ε·log₂P·√P·‖a‖‖b‖ (the √P from ‖B‖∞ ≤ ‖b‖₁). Every product term
-//! above has ‖a‖‖b‖ ≤ E, and S combines them with coefficients summing to
-//! 18, so [`Curve`](super::Curve)'s per-τ bound is
-//! `|ΔS| ≤ 18·3·ε·log₂P·√P·E` (c = 1 for RustFFT's radix-4/split kernels
-//! with exact twiddles to 1 ulp), stated relative to S. Where that bound
-//! is worse than 10⁻¹⁰ relative, or where the direct sum is cheap (m ≤ 64,
-//! or at most 8√N terms), the point is summed directly instead, so the
-//! bound is met at every τ; the test compares against the direct sum on
-//! 10⁵ samples. The direct re-sums cost at most 64·N + 32·N operations.
+//! **Precision.** An FFT of length P computes its outputs to within
+//! η·‖input‖₂ in the L2 norm, η ≈ ε·log₂P (Higham, *Accuracy and
+//! Stability*, §24.1; RustFFT's twiddles are correct to an ulp). For a
+//! correlation through FFTs the error vector has norm ≲ 3η·√P·‖a‖‖b‖ and
+//! spreads over all P outputs (it is the transform of the rounding errors,
+//! not concentrated in one lag), so per output it is ≲ 3η·‖a‖‖b‖; taking 4
+//! for the margin and noting that every product term above has
+//! ‖a‖‖b‖ ≤ E and S combines them with coefficients summing to 18, each
+//! point carries the estimate `|ΔS| ≤ 72·ε·log₂P·E`, stated relative to S
+//! ([`Point::rel_err_bound`](super::Point::rel_err_bound)). It is an
+//! estimate, not a proof (the worst case, all error in one output, is √P
+//! larger): `tests/allan.rs` holds every FFT point to it against the direct
+//! sum on 10⁵ samples. Points with m ≤ 64, with at most 8√N terms, and then
+//! those whose estimate exceeds 10⁻¹⁰ relative (worst first, within a
+//! budget of 16·N·log₂N operations) are summed directly instead.
 
 use std::sync::Arc;
 
@@ -87,18 +90,50 @@ pub fn overlapping_all(x: &[f64], m_max: usize) -> (Vec<f64>, Vec<f64>) {
         },
     );
     let p = (2 * n).next_power_of_two() as f64;
-    let bound_abs = 18.0 * 3.0 * f64::EPSILON * p.log2() * p.sqrt() * energy;
+    let bound_abs = 18.0 * 4.0 * f64::EPSILON * p.log2() * energy;
     let direct_terms = 8.0 * (n as f64).sqrt();
-    let out: Vec<(f64, f64)> = (1..=m_max)
+    let fast: Vec<(f64, f64)> = (1..=m_max)
         .into_par_iter()
         .map(|m| {
             let l = n - 2 * m;
             let sq = (q[n] - q[2 * m]) + 4.0 * (q[n - m] - q[m]) + q[l];
             let prod = -4.0 * (2.0 * r[m] - head[m] - tail[m]) + 2.0 * r[2 * m];
             let s = sq + prod;
-            let rel = bound_abs / s.abs();
-            if m <= DIRECT_M || (l as f64) <= direct_terms || !(rel <= REL_TOL) {
-                (octave::overlapping(&x, m, l), 0.0)
+            (s, bound_abs / s.abs())
+        })
+        .collect();
+    // Re-sum directly: m ≤ 64, the last 8√N factors (few terms), and then
+    // the worst bounds above REL_TOL while the budget of 16·N·log₂N
+    // operations lasts.
+    let mut direct = vec![false; m_max];
+    let mut worst: Vec<usize> = Vec::new();
+    for (i, &(_, rel)) in fast.iter().enumerate() {
+        let m = i + 1;
+        let l = n - 2 * m;
+        if m <= DIRECT_M || (l as f64) <= direct_terms || !rel.is_finite() {
+            direct[i] = true;
+        } else if rel > REL_TOL {
+            worst.push(i);
+        }
+    }
+    worst.sort_by(|&a, &b| fast[b].1.total_cmp(&fast[a].1));
+    let mut budget = 16.0 * n as f64 * (n as f64).log2();
+    for i in worst {
+        let l = (n - 2 * (i + 1)) as f64;
+        if l > budget {
+            break;
+        }
+        budget -= l;
+        direct[i] = true;
+    }
+    let out: Vec<(f64, f64)> = fast
+        .par_iter()
+        .zip(&direct)
+        .enumerate()
+        .map(|(i, (&(s, rel), &d))| {
+            let m = i + 1;
+            if d {
+                (octave::overlapping(&x, m, n - 2 * m), 0.0)
             } else {
                 (s, rel)
             }
@@ -271,8 +306,9 @@ mod tests {
         let e: f64 = x.iter().map(|v| v * v).sum();
         for m in 0..len {
             let want: f64 = (0..m).map(|k| x[k] * x[k + m]).sum();
-            // FFT error ≤ 3ε·log₂P·√P·E at P ≤ 1024 (module docs): 3·2.2e-16·10·32·E.
-            let tol = 3.0 * f64::EPSILON * 10.0 * 32.0 * e;
+            // Per-output FFT error ≲ 3ε·log₂P·E at P ≤ 1024 (module docs),
+            // with the 4/3 margin the module uses.
+            let tol = 4.0 * f64::EPSILON * 10.0 * e;
             assert!((h[m] - want).abs() <= tol, "m={m}: {} vs {want}", h[m]);
         }
     }

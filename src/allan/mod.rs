@@ -23,6 +23,7 @@ pub mod fft;
 pub mod fit;
 pub mod octave;
 pub mod output;
+pub mod revolutions;
 pub mod series;
 
 use rayon::prelude::*;
@@ -155,6 +156,22 @@ pub fn curve(x: &[f64], tau0_s: f64, kind: Kind, taus: Taus) -> Result<Curve, To
     let (sums, bounds): (Vec<f64>, Vec<f64>) = if kind == Kind::Oadev && taus == Taus::All {
         let m_max = *ms.last().expect("non-empty");
         fft::overlapping_all(x, m_max)
+    } else if kind == Kind::Oadev {
+        // Blocked over the index range (cache reuse across m), in parallel
+        // over a few large chunks of it.
+        let chunks = (rayon::current_num_threads() * 2).max(1);
+        let len = n.div_ceil(chunks).max(1 << 16);
+        let parts: Vec<Vec<f64>> = (0..n.div_ceil(len))
+            .into_par_iter()
+            .map(|c| octave::overlapping_many(x, &ms, c * len, ((c + 1) * len).min(n)))
+            .collect();
+        let mut sums = vec![0.0; ms.len()];
+        for p in parts {
+            for (s, v) in sums.iter_mut().zip(p) {
+                *s += v;
+            }
+        }
+        (sums, vec![0.0; ms.len()])
     } else {
         ms.par_iter()
             .map(|&m| (octave::sum_of_squares(kind, x, m), 0.0))

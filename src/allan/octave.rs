@@ -57,7 +57,32 @@ pub fn sum_of_squares(kind: Kind, x: &[f64], m: usize) -> f64 {
 }
 
 /// Σ_{i<t} (x[i+2m] − 2x[i+m] + x[i])².
+///
+/// On x86-64 with AVX2 the same code is compiled for 4-lane vectors
+/// (Rust does not contract to FMA, so the result is bit-identical to the
+/// portable build's).
 pub fn overlapping(x: &[f64], m: usize, t: usize) -> f64 {
+    assert!(
+        2 * m + t <= x.len(),
+        "m = {m}, t = {t} past {} points",
+        x.len()
+    );
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: `overlapping_avx2` only needs AVX2, detected just above.
+        return unsafe { overlapping_avx2(x, m, t) };
+    }
+    overlapping_portable(x, m, t)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn overlapping_avx2(x: &[f64], m: usize, t: usize) -> f64 {
+    overlapping_portable(x, m, t)
+}
+
+#[inline(always)]
+fn overlapping_portable(x: &[f64], m: usize, t: usize) -> f64 {
     let a = &x[..t];
     let b = &x[m..m + t];
     let c = &x[2 * m..2 * m + t];
@@ -88,6 +113,30 @@ pub fn overlapping(x: &[f64], m: usize, t: usize) -> f64 {
         acc[3] + acc[7],
     ];
     (s4[0] + s4[2]) + (s4[1] + s4[3]) + tail
+}
+
+/// [`overlapping`] at every factor of `ms` in one sweep, for the terms
+/// that start in `[lo, hi)`: the range is cut into blocks of 2048, and each
+/// block serves every m before the next, so the regions each m reads (at
+/// offsets 0, m, 2m) come from memory once for all m and then from the
+/// cache. Same arithmetic as one [`overlapping`] per m, O(N) per τ.
+pub fn overlapping_many(x: &[f64], ms: &[usize], lo: usize, hi: usize) -> Vec<f64> {
+    const B: usize = 2048;
+    let n = x.len();
+    let mut sums = vec![0.0; ms.len()];
+    let mut start = lo;
+    while start < hi {
+        for (s, &m) in sums.iter_mut().zip(ms) {
+            let t = n.saturating_sub(2 * m).min(hi);
+            if start >= t {
+                continue;
+            }
+            let end = (start + B).min(t);
+            *s += overlapping(&x[start..], m, end - start);
+        }
+        start += B;
+    }
+    sums
 }
 
 /// The modified variance's Σ of squared inner sums (allantools' running form).
@@ -146,6 +195,31 @@ mod tests {
             assert!(
                 ((got - want) / want).abs() < 1e-9,
                 "mdev m={m}: {got} vs {want}"
+            );
+        }
+    }
+
+    /// The blocked sweep sums the same terms in another grouping: positive
+    /// terms, so the difference is a few ε relative (≤ (L/2048 + 8)·ε).
+    #[test]
+    fn blocked_sweep_matches_one_pass_per_m() {
+        let mut s = 7u64;
+        let x: Vec<f64> = (0..50_000)
+            .map(|_| {
+                s = s.wrapping_mul(6364136223846793005).wrapping_add(1);
+                (s >> 11) as f64 / (1u64 << 53) as f64
+            })
+            .collect();
+        let ms: Vec<usize> = (0..15).map(|k| 1 << k).collect();
+        let split = overlapping_many(&x, &ms, 0, 20_000);
+        let rest = overlapping_many(&x, &ms, 20_000, x.len());
+        for (k, &m) in ms.iter().enumerate() {
+            let t = x.len() - 2 * m;
+            let want = overlapping(&x, m, t);
+            let got = split[k] + rest[k];
+            assert!(
+                ((got - want) / want).abs() < 64.0 * f64::EPSILON,
+                "m={m}: {got} vs {want}"
             );
         }
     }

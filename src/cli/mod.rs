@@ -187,7 +187,6 @@ fn bench(b: BenchArgs) -> Result<()> {
     use spinoff::bench::{BenchOptions, run_bench};
     use spinoff::manifest::Layout;
     use spinoff::npy::Dtype;
-    let defaults = BenchOptions::default();
     if b.vs_allantools {
         let o = spinoff::allan::bench::AllanBenchOptions {
             gyros: b.gyros,
@@ -195,7 +194,9 @@ fn bench(b: BenchArgs) -> Result<()> {
             all_samples: 100_000,
             large_samples: 10_000_000,
             runs: b.runs,
-            work_dir: b.work_dir.unwrap_or(defaults.work_dir),
+            work_dir: b
+                .work_dir
+                .unwrap_or_else(|| std::env::temp_dir().join("spinoff-bench")),
             peer: PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("benches/allantools_peer.py"),
         };
         let report = spinoff::allan::bench::run(&o)?;
@@ -208,6 +209,7 @@ fn bench(b: BenchArgs) -> Result<()> {
         }
         return Ok(());
     }
+    let defaults = BenchOptions::default();
     let opts = BenchOptions {
         gyros: b.gyros,
         samples: b.samples,
