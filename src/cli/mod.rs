@@ -55,7 +55,8 @@ enum Command {
         /// Which backend computes the per-revolution statistics.
         #[arg(long, value_enum, default_value_t = BackendKind::Auto)]
         backend: BackendKind,
-        /// Skip revolutions.csv (revolutions.npy holds the same rows).
+        /// Skip revolutions.csv (revolutions.npy holds the same rows) and the
+        /// Allan deviation of the per-revolution series (allan.csv).
         #[arg(long)]
         no_csv: bool,
         /// Skip tilt.svg.

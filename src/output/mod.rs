@@ -8,6 +8,7 @@
 //! | `revolutions.npy` | 1-D structured array, one record per [`RevolutionRow`], fields named like the struct's (`np.load(p)['tilt_z_urad']`) |
 //! | `revolutions.csv` | the same columns plus `gyro_name` after `gyro` (optional: [`OutputOptions::revolutions_csv`]) |
 //! | `pairs.npy`, `pairs.csv` | the same for [`PairRow`], with `pair_name` = `forward/reverse` in the CSV |
+//! | `allan.csv` | Allan deviation of each gyro's and pair's per-revolution series ([`crate::allan::revolutions`]; with `revolutions.csv`) |
 //! | `summary.json` | [`Summary`], non-finite numbers as `null` |
 //! | `tilt.svg` | θz, θx and rate offset over time (optional: [`OutputOptions::plot`]) |
 //!
@@ -121,6 +122,10 @@ pub fn write_results(results: &Results, out_dir: &Path, opts: &OutputOptions) ->
     file("pairs.csv", &mut |w| {
         table::write_csv(w, &results.pairs, &pair_labels)
     })?;
+    if opts.revolutions_csv {
+        let allan = crate::allan::revolutions::csv(results);
+        file("allan.csv", &mut |w| w.write_all(allan.as_bytes()))?;
+    }
     let json = summary_json(&results.summary)?;
     file("summary.json", &mut |w| w.write_all(&json))?;
     if opts.plot {
