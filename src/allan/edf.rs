@@ -376,7 +376,9 @@ pub fn chi2_ppf(p: f64, k: f64) -> f64 {
     }
     let a = k / 2.0;
     let lg = ln_gamma(a);
-    for _ in 0..100 {
+    // Newton converges quadratically from Wilson–Hilferty's ~1e-4
+    // relative start: 6 steps are ample.
+    for _ in 0..6 {
         let y = x / 2.0;
         let f = gamma_p(a, y) - p;
         // d/dx P(a, x/2) = (x/2)^(a−1) e^(−x/2) / (2 Γ(a)).
@@ -389,7 +391,7 @@ pub fn chi2_ppf(p: f64, k: f64) -> f64 {
             step = 0.9 * x;
         }
         x -= step;
-        if step.abs() <= 1e-14 * x {
+        if step.abs() <= 1e-13 * x {
             break;
         }
     }

@@ -177,8 +177,73 @@ pub fn curve(x: &[f64], tau0_s: f64, kind: Kind, taus: Taus) -> Result<Curve, To
             .map(|&m| (octave::sum_of_squares(kind, x, m), 0.0))
             .unzip()
     };
-    let est = kind.estimator();
     let alphas: Vec<Option<i32>> = ms.par_iter().map(|&m| edf::noise_alpha(x, m)).collect();
+    Ok(assemble(kind, tau0_s, n, &ms, &sums, &bounds, alphas))
+}
+
+/// The overlapping Allan deviation at octave or decade τ straight from an
+/// f32 angle channel in its memory map (no phase series is built: the
+/// second differences of f32 values are exact in f64): `scale` converts a
+/// sample to rad. Memory beyond the output: 2¹⁶ f64 per τ for the noise
+/// identification. Same result as [`curve`] on the phase
+/// x[i] = (r[i] − r[0])·scale up to that phase's rounding.
+pub fn curve_f32_angle(r: &[f32], scale: f64, tau0_s: f64, taus: Taus) -> Result<Curve, TooShort> {
+    let kind = Kind::Oadev;
+    let n = r.len();
+    let ms = factors(taus, n, kind);
+    if ms.is_empty() || taus == Taus::All {
+        return Err(TooShort {
+            phase_points: n,
+            needed: 3,
+        });
+    }
+    let chunks = (rayon::current_num_threads() * 2).max(1);
+    let len = n.div_ceil(chunks).max(1 << 16);
+    let parts: Vec<Vec<f64>> = (0..n.div_ceil(len))
+        .into_par_iter()
+        .map(|c| octave::overlapping_many_f32(r, &ms, c * len, ((c + 1) * len).min(n)))
+        .collect();
+    let mut sums = vec![0.0; ms.len()];
+    for p in parts {
+        for (s, v) in sums.iter_mut().zip(p) {
+            *s += v * scale * scale;
+        }
+    }
+    let r0 = r[0] as f64;
+    let alphas: Vec<Option<i32>> = ms
+        .par_iter()
+        .map(|&m| {
+            let dec: Vec<f64> = r
+                .iter()
+                .step_by(m)
+                .take(edf::NOISE_ID_MAX_POINTS)
+                .map(|&v| (v as f64 - r0) * scale)
+                .collect();
+            edf::noise_alpha(&dec, 1)
+        })
+        .collect();
+    Ok(assemble(
+        kind,
+        tau0_s,
+        n,
+        &ms,
+        &sums,
+        &vec![0.0; ms.len()],
+        alphas,
+    ))
+}
+
+/// Points from the sums of squares, noise identifications and bounds.
+fn assemble(
+    kind: Kind,
+    tau0_s: f64,
+    n: usize,
+    ms: &[usize],
+    sums: &[f64],
+    bounds: &[f64],
+    alphas: Vec<Option<i32>>,
+) -> Curve {
+    let est = kind.estimator();
     // Carry the nearest shorter τ's identification to τ that cannot be identified.
     let mut last = 0; // white rate (ARW) when nothing could be identified
     let alphas: Vec<(i32, bool)> = alphas
@@ -193,7 +258,7 @@ pub fn curve(x: &[f64], tau0_s: f64, kind: Kind, taus: Taus) -> Result<Curve, To
         .collect();
     let points = ms
         .par_iter()
-        .zip(sums.par_iter().zip(&bounds))
+        .zip(sums.par_iter().zip(bounds))
         .zip(&alphas)
         .map(|((&m, (&s, &bound)), &(alpha, identified))| {
             let terms = octave::terms(kind, n, m);
@@ -221,12 +286,12 @@ pub fn curve(x: &[f64], tau0_s: f64, kind: Kind, taus: Taus) -> Result<Curve, To
             }
         })
         .collect();
-    Ok(Curve {
+    Curve {
         kind,
         tau0_s,
         phase_points: n,
         points,
-    })
+    }
 }
 
 /// The overlapping Allan deviation at octave τ of a frequency-analogue
@@ -280,6 +345,16 @@ pub fn of_recording(
                 reason: format!("gyro `{}`: {reason}", entry.name),
             };
             let channel = recording.channel(g)?;
+            if let Some(r) = series::direct_f32_angle(&channel).filter(|_| kind == Kind::Oadev && taus != Taus::All) {
+                if let Some(first) = r.iter().position(|v| !v.is_finite()) {
+                    let count = r.iter().filter(|v| !v.is_finite()).count();
+                    return Err(bad(format!(
+                        "{count} non-finite sample(s), the first at index {first}: the Allan deviation is not defined across a gap (cut the recording there)"
+                    )));
+                }
+                let c = curve_f32_angle(r, channel.scale_to_rad, tau0, taus).map_err(|e| bad(e.to_string()))?;
+                return Ok(finish(entry, c, kind, None));
+            }
             let x = series::phase_rad(&channel, fs).map_err(|nf| {
                 bad(format!(
                     "{} non-finite sample(s), the first at index {}: the Allan deviation is not defined across a gap (cut the recording there)",
@@ -293,20 +368,89 @@ pub fn of_recording(
             } else {
                 Some(curve(&x, tau0, fitted_on, taus).map_err(|e| bad(e.to_string()))?)
             };
-            let pts: Vec<(f64, f64, f64)> = fit_curve
-                .as_ref()
-                .unwrap_or(&c)
-                .points
-                .iter()
-                .map(|p| (p.tau_s, p.dev * RAD_S_TO_DEG_H, p.ci.edf))
-                .collect();
-            Ok(GyroAllan {
-                name: entry.name.clone(),
-                rotation_hz: entry.rotation_hz,
-                coefficients: fit::fit(&pts),
-                curve: c,
-                fitted_on,
-            })
+            Ok(finish(entry, c, kind, fit_curve))
         })
         .collect()
+}
+
+/// A gyro's result: the IEEE 952 fit on the overlapping (or the asked
+/// non-overlapping) curve.
+fn finish(
+    entry: &crate::manifest::GyroEntry,
+    c: Curve,
+    kind: Kind,
+    fit_curve: Option<Curve>,
+) -> GyroAllan {
+    let fitted_on = if kind == Kind::Mdev {
+        Kind::Oadev
+    } else {
+        kind
+    };
+    // The fit needs the curve's shape, not every τ of `all`: at most 24
+    // points per decade (the first τ of each 1/24-decade bin).
+    let mut last_bin = i64::MIN;
+    let pts: Vec<(f64, f64, f64)> = fit_curve
+        .as_ref()
+        .unwrap_or(&c)
+        .points
+        .iter()
+        .filter(|p| {
+            let bin = (24.0 * (p.m as f64).log10()).floor() as i64;
+            let keep = bin != last_bin;
+            last_bin = bin;
+            keep
+        })
+        .map(|p| (p.tau_s, p.dev * RAD_S_TO_DEG_H, p.ci.edf))
+        .collect();
+    GyroAllan {
+        name: entry.name.clone(),
+        rotation_hz: entry.rotation_hz,
+        coefficients: fit::fit(&pts),
+        curve: c,
+        fitted_on,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The f32 path reads the samples; the phase path rounds
+    /// x = (r − r0)·scale once per sample (|x| ≤ 3 rad here, steps ~1e-3):
+    /// relative ε·|x|/|Δ²x| ≈ 2e-16·3/1e-3 ≈ 1e-12 per term; 1e-9 leaves
+    /// a wide margin and still catches any wrong term or factor.
+    #[test]
+    fn f32_angle_path_matches_the_phase_path() {
+        let mut s = 99u64;
+        let mut acc = 0.5f64;
+        let r: Vec<f32> = (0..300_000)
+            .map(|_| {
+                s = s
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                acc += ((s >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 2e-3;
+                acc as f32
+            })
+            .collect();
+        let scale = 1f64.to_radians();
+        let x: Vec<f64> = r
+            .iter()
+            .map(|&v| (v as f64 - r[0] as f64) * scale)
+            .collect();
+        for taus in [Taus::Octave, Taus::Decade] {
+            let a = curve_f32_angle(&r, scale, 0.01, taus).unwrap();
+            let b = curve(&x, 0.01, Kind::Oadev, taus).unwrap();
+            assert_eq!(a.points.len(), b.points.len());
+            for (p, q) in a.points.iter().zip(&b.points) {
+                assert_eq!((p.m, p.terms, p.ci.alpha), (q.m, q.terms, q.ci.alpha));
+                assert!(
+                    ((p.dev - q.dev) / q.dev).abs() < 1e-9,
+                    "m={}: {} vs {}",
+                    p.m,
+                    p.dev,
+                    q.dev
+                );
+            }
+        }
+    }
 }

@@ -139,6 +139,80 @@ pub fn overlapping_many(x: &[f64], ms: &[usize], lo: usize, hi: usize) -> Vec<f6
     sums
 }
 
+/// [`overlapping_many`] over f32 samples: Σ (r[i+2m] − 2r[i+m] + r[i])² in
+/// f64 (each second difference of f32 values is exact in f64).
+pub fn overlapping_many_f32(r: &[f32], ms: &[usize], lo: usize, hi: usize) -> Vec<f64> {
+    const B: usize = 4096;
+    let n = r.len();
+    let mut sums = vec![0.0; ms.len()];
+    let mut start = lo;
+    while start < hi {
+        for (s, &m) in sums.iter_mut().zip(ms) {
+            let t = n.saturating_sub(2 * m).min(hi);
+            if start >= t {
+                continue;
+            }
+            let end = (start + B).min(t);
+            *s += overlapping_f32(&r[start..], m, end - start);
+        }
+        start += B;
+    }
+    sums
+}
+
+/// Σ_{i<t} (r[i+2m] − 2r[i+m] + r[i])² in f64.
+pub fn overlapping_f32(r: &[f32], m: usize, t: usize) -> f64 {
+    assert!(
+        2 * m + t <= r.len(),
+        "m = {m}, t = {t} past {} points",
+        r.len()
+    );
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: `overlapping_f32_avx2` only needs AVX2, detected just above.
+        return unsafe { overlapping_f32_avx2(r, m, t) };
+    }
+    overlapping_f32_portable(r, m, t)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn overlapping_f32_avx2(r: &[f32], m: usize, t: usize) -> f64 {
+    overlapping_f32_portable(r, m, t)
+}
+
+#[inline(always)]
+fn overlapping_f32_portable(r: &[f32], m: usize, t: usize) -> f64 {
+    let a = &r[..t];
+    let b = &r[m..m + t];
+    let c = &r[2 * m..2 * m + t];
+    const L: usize = 8;
+    let mut acc = [0.0f64; L];
+    let body = t - t % L;
+    for ((a, b), c) in a[..body]
+        .chunks_exact(L)
+        .zip(b[..body].chunks_exact(L))
+        .zip(c[..body].chunks_exact(L))
+    {
+        for k in 0..L {
+            let d = c[k] as f64 - 2.0 * b[k] as f64 + a[k] as f64;
+            acc[k] += d * d;
+        }
+    }
+    let mut tail = 0.0;
+    for ((a, b), c) in a[body..].iter().zip(&b[body..]).zip(&c[body..]) {
+        let d = *c as f64 - 2.0 * *b as f64 + *a as f64;
+        tail += d * d;
+    }
+    let s4 = [
+        acc[0] + acc[4],
+        acc[1] + acc[5],
+        acc[2] + acc[6],
+        acc[3] + acc[7],
+    ];
+    (s4[0] + s4[2]) + (s4[1] + s4[3]) + tail
+}
+
 /// The modified variance's Σ of squared inner sums (allantools' running form).
 fn modified(x: &[f64], m: usize, t: usize) -> f64 {
     let mut v = 0.0;

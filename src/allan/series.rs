@@ -76,6 +76,20 @@ pub fn phase_rad(channel: &Channel<'_>, sample_rate_hz: f64) -> Result<Vec<f64>,
     })
 }
 
+/// The channel's own f32 samples when it is a contiguous, non-wrapping f32
+/// angle (then the phase is the samples times the scale, and the sums can
+/// read the memory map directly: see [`super::curve_f32_angle`]).
+pub fn direct_f32_angle<'a>(channel: &Channel<'a>) -> Option<&'a [f32]> {
+    match channel.samples {
+        crate::npy::Samples::F32(s)
+            if channel.quantity == Quantity::Angle && !channel.wrap && channel.stride == 1 =>
+        {
+            s.get(channel.offset..channel.offset + channel.len)
+        }
+        _ => None,
+    }
+}
+
 /// x[0] = 0, x[i+1] = x[i] + (s[i] − mean)·k.
 fn integrate(channel: &Channel<'_>, k: f64) -> Vec<f64> {
     let n = channel.len;
