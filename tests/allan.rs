@@ -263,7 +263,7 @@ fn spinoff_allan_agrees_with_allantools() {
     let mut recs = Vec::new();
     let mut spec = Vec::new();
     for (name, data, quantity, fs) in &cases {
-        let rec = recording(&[data.clone()], Dtype::F64, *fs, quantity, "rad");
+        let rec = recording(std::slice::from_ref(data), Dtype::F64, *fs, quantity, "rad");
         let p = rec.path("series.npy");
         save_1d(&p, data);
         spec.push(serde_json::json!({

@@ -371,7 +371,7 @@ pub fn chi2_ppf(p: f64, k: f64) -> f64 {
     if k > 1e6 {
         return x;
     }
-    if !(x > 0.0) {
+    if x.is_nan() || x <= 0.0 {
         x = k * 0.01;
     }
     let a = k / 2.0;
@@ -400,6 +400,7 @@ pub fn chi2_ppf(p: f64, k: f64) -> f64 {
 
 /// The standard normal quantile (Acklam's rational approximation refined by
 /// one Halley step on erfc; |error| < 1e-14).
+#[allow(clippy::excessive_precision)] // Acklam's coefficients as published
 pub fn normal_ppf(p: f64) -> f64 {
     const A: [f64; 6] = [
         -3.969683028665376e1,
@@ -548,7 +549,7 @@ mod tests {
             (hi, 1.0, 1.986_996_713_316),
             (lo, 10.0, 5.680_617_711_186),
             (hi, 10.0, 14.325_506_344_52),
-            (hi, 1000.0, 1044.706_481_301),
+            (hi, 1000.0, 1_044.706_481_301),
             (lo, 2.5, 0.574_258_103_494_8),
             (hi, 37.3, 45.860_643_909_43),
             (lo, 50_000.0, 49_683.774_342_76),

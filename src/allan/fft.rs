@@ -272,12 +272,12 @@ fn triangle(
         }
         inv.process(&mut fa);
         let scale = 1.0 / p as f64;
-        for j in 0..h {
+        for (j, v) in fa.iter().take(h).enumerate() {
             let m = m0 + h + j;
             if m >= out.len() {
                 break;
             }
-            out[m] += fa[j].re * scale;
+            out[m] += v.re * scale;
         }
     }
     // Upper triangle: k' = h + k'', m' = h + m'', k'' < m'': a shifted by h,

@@ -167,7 +167,7 @@ fn solve_subset(rows: &[([f64; 4], f64)], idx: &[usize]) -> Option<Vec<f64>> {
         .iter()
         .map(|&i| rows.iter().map(|(g, _)| g[i] * g[i]).sum::<f64>().sqrt())
         .collect();
-    if norms.iter().any(|&v| !(v > 0.0)) {
+    if norms.iter().any(|&v| v.is_nan() || v <= 0.0) {
         return None;
     }
     let mut a = vec![vec![0.0; k + 1]; k];
@@ -189,8 +189,9 @@ fn solve_subset(rows: &[([f64; 4], f64)], idx: &[usize]) -> Option<Vec<f64>> {
         for r in 0..k {
             if r != col {
                 let f = a[r][col] / a[col][col];
-                for c in col..=k {
-                    a[r][c] -= f * a[col][c];
+                let pivot = a[col].clone();
+                for (x, p) in a[r][col..].iter_mut().zip(&pivot[col..]) {
+                    *x -= f * p;
                 }
             }
         }

@@ -213,7 +213,7 @@ pub fn svg(gyros: &[GyroAllan], kind: Kind) -> String {
             ty = (ty.0.min(v), ty.1.max(v));
         }
     }
-    if !(tx.0 <= tx.1) {
+    if !tx.0.is_finite() || tx.0 > tx.1 {
         tx = (1.0, 10.0);
         ty = (1.0, 10.0);
     }
