@@ -225,6 +225,12 @@ impl Manifest {
             };
             let f = find(&p.forward, "forward")?;
             let r = find(&p.reverse, "reverse")?;
+            if let Some(g) = [f, r].into_iter().find(|g| g.rotation_hz == 0.0) {
+                return Err(bad(format!(
+                    "pair {}/{}: gyro `{}`: `rotation_hz` must be a non-zero rate in a counter-rotating pair, got 0",
+                    p.forward, p.reverse, g.name
+                )));
+            }
             if !(f.rotation_hz > 0.0 && r.rotation_hz < 0.0) {
                 return Err(bad(format!(
                     "pair {}/{}: the forward gyro needs rotation_hz > 0 and the reverse one < 0 (got {} and {}); a same-direction pair cannot cancel Earth rotation",
