@@ -376,9 +376,11 @@ pub fn chi2_ppf(p: f64, k: f64) -> f64 {
     }
     let a = k / 2.0;
     let lg = ln_gamma(a);
-    // Newton converges quadratically from Wilson–Hilferty's ~1e-4
-    // relative start: 6 steps are ample.
-    for _ in 0..6 {
+    // Newton converges quadratically from Wilson–Hilferty's start (~1e-4
+    // relative at k = 1, ≤ 1e-7 above k = 1000): 6 steps are ample, and one
+    // suffices above k = 1000 (where each step's P(a, x) costs O(√k)).
+    let steps = if k > 1000.0 { 1 } else { 6 };
+    for _ in 0..steps {
         let y = x / 2.0;
         let f = gamma_p(a, y) - p;
         // d/dx P(a, x/2) = (x/2)^(a−1) e^(−x/2) / (2 Γ(a)).
