@@ -61,7 +61,8 @@ pub struct Site {
 pub struct GyroEntry {
     /// A unique name, used by `[[pair]]` and in outputs.
     pub name: String,
-    /// Signed turntable rate in rotations per second: + forward, − reverse.
+    /// Signed turntable rate in rotations per second: + forward, − reverse;
+    /// 0 for a static gyro (only `spinoff allan` takes those).
     pub rotation_hz: f64,
     /// Turntable angle at sample 0, degrees.
     #[serde(default)]
@@ -198,9 +199,11 @@ impl Manifest {
             if self.gyro[..i].iter().any(|o| o.name == g.name) {
                 return Err(bad(format!("gyro name `{}` is used twice", g.name)));
             }
-            if !g.rotation_hz.is_finite() || g.rotation_hz == 0.0 {
+            // 0 is a static gyro: valid for `spinoff allan`; `process`
+            // refuses it ([`crate::process::plan_recording`]).
+            if !g.rotation_hz.is_finite() {
                 return Err(bad(format!(
-                    "gyro `{}`: `rotation_hz` must be a non-zero rate (rotations per second, signed), got {}",
+                    "gyro `{}`: `rotation_hz` must be a finite rate (rotations per second, signed; 0 for a static gyro), got {}",
                     g.name, g.rotation_hz
                 )));
             }
@@ -222,6 +225,12 @@ impl Manifest {
             };
             let f = find(&p.forward, "forward")?;
             let r = find(&p.reverse, "reverse")?;
+            if let Some(g) = [f, r].into_iter().find(|g| g.rotation_hz == 0.0) {
+                return Err(bad(format!(
+                    "pair {}/{}: gyro `{}`: `rotation_hz` must be a non-zero rate in a counter-rotating pair, got 0",
+                    p.forward, p.reverse, g.name
+                )));
+            }
             if !(f.rotation_hz > 0.0 && r.rotation_hz < 0.0) {
                 return Err(bad(format!(
                     "pair {}/{}: the forward gyro needs rotation_hz > 0 and the reverse one < 0 (got {} and {}); a same-direction pair cannot cancel Earth rotation",
