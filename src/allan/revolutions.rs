@@ -48,7 +48,6 @@ fn longest_run(items: &[(i64, f64)]) -> Vec<f64> {
 /// The text of `allan.csv` for `results` (a header only when no series is
 /// long enough for a single τ).
 pub fn csv(results: &Results) -> String {
-    let rad_s_to_deg_h = super::RAD_S_TO_DEG_H;
     let mut jobs: Vec<(&'static str, String, &'static str, f64, Vec<f64>)> = Vec::new();
     for (g, (name, plan)) in results.gyro_names.iter().zip(&results.plans).enumerate() {
         let rows: Vec<_> = results
@@ -56,7 +55,6 @@ pub fn csv(results: &Results) -> String {
             .iter()
             .filter(|r| r.gyro as usize == g && r.complete)
             .collect();
-        let w = plan.omega_r();
         let series = |f: &dyn Fn(&crate::solve::RevolutionRow) -> f64| -> Vec<(i64, f64)> {
             rows.iter()
                 .map(|r| (r.revolution, if r.valid { f(r) } else { f64::NAN }))
@@ -67,14 +65,8 @@ pub fn csv(results: &Results) -> String {
             ("rate_offset_deg_h", series(&|r| r.rate_offset_deg_h)),
             ("tilt_z_urad", series(&|r| r.tilt_z_urad)),
             ("tilt_x_urad", series(&|r| r.tilt_x_urad)),
-            (
-                "frame_rate_x_deg_h",
-                series(&|r| -w * r.tilt_z_uncorrected_urad * 1e-6 * rad_s_to_deg_h),
-            ),
-            (
-                "frame_rate_z_deg_h",
-                series(&|r| w * r.tilt_x_uncorrected_urad * 1e-6 * rad_s_to_deg_h),
-            ),
+            ("frame_rate_x_deg_h", series(&|r| r.frame_rate_x_deg_h)),
+            ("frame_rate_z_deg_h", series(&|r| r.frame_rate_z_deg_h)),
         ] {
             jobs.push(("gyro", name.clone(), label, t0, longest_run(&s)));
         }
@@ -86,7 +78,7 @@ pub fn csv(results: &Results) -> String {
             .filter(|r| r.pair as usize == p)
             .collect();
         let f = results.gyro_names.iter().position(|n| *n == entry.forward);
-        let Some(t0) = f.map(|f| results.plans[f].period_s()) else {
+        let Some(t0) = f.and_then(|f| results.plans.get(f)).map(|p| p.period_s()) else {
             continue;
         };
         let name = format!("{}/{}", entry.forward, entry.reverse);
