@@ -14,6 +14,7 @@
 pub mod backend;
 pub mod batch;
 pub mod bench;
+pub mod demo;
 pub mod earth;
 pub mod error;
 pub mod identity;

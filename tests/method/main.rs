@@ -5,6 +5,7 @@
 mod common;
 
 mod closed_forms;
+mod demo;
 mod noise;
 mod plan;
 mod recovery;
