@@ -15,6 +15,7 @@ pub mod allan;
 pub mod backend;
 pub mod batch;
 pub mod bench;
+pub mod demo;
 pub mod earth;
 pub mod error;
 pub mod identity;
