@@ -24,6 +24,18 @@
 //! dominates instead, this σ is conservative: the same residual then means
 //! a smaller σ (×0.27 at 50 samples per revolution, ×0.04 at 2000).
 //!
+//! The pooled N² is itself an estimate: one revolution's residual has only
+//! ν ≈ 4.2 degrees of freedom under ARW, the ±8 pool (neighbours share
+//! data) ν ≈ 49 ([`ResidualDof`]), so `error/σ` is Student-t rather than
+//! normal, and `± σ` covered 67.0–68.4 % instead of 68.27 % (issue 11,
+//! `tests/method/coverage.rs`: mean |error|/σ 0.81 against 0.798). The σ
+//! is therefore multiplied by [`t_factor`] of the pool's ν (1.010 for a
+//! full pool, 1.13 for a lone revolution): 67.6–68.9 % since. White angle noise cannot be
+//! told from ARW by the statistics the backends keep (no lag products of
+//! y), so where it is large the σ stays conservative: with the TA4265's
+//! assumed 1 µrad quantum (7.5 % of the residual's variance) up to 3.7 %
+//! high.
+//!
 //! # Orientation change (attitude)
 //! `attitude(k) = Σ_{j ≤ k} Ω(j)·T` over the revolutions since the first
 //! valid one: the frame's rotation from `mid_s − T/2` of the first valid
@@ -39,6 +51,30 @@
 //! revolutions (robust to the correlation of neighbours and to slow drifts
 //! longer than a revolution), and for fewer than 25 values the lag-1
 //! autocorrelation correction `std/√K·√(1 + 2ρ₁)`. Never `std/√K` alone.
+//!
+//! Both are read as a 1σ interval (the summary's `mean ± sem`, the north
+//! finding's σ), and two small-sample effects made that interval cover the
+//! truth in only 63–66 % of runs instead of 68.3 % (issue 11, measured by
+//! `tests/method/coverage.rs` over 1000 seeded runs of 40 revolutions, and
+//! 400 of 60):
+//! - **Few degrees of freedom.** The variance of B batch means is itself
+//!   estimated with ν = B − 1 degrees of freedom (5 to 7 for these runs),
+//!   so `(mean − truth)/sem` follows Student's t with ν, not a normal:
+//!   P(|t₅| ≤ 1) = 0.637. The estimate is therefore multiplied by the t
+//!   quantile at Φ(1) = 0.8413 ([`t_factor`]: 1.111 for ν = 5, 1.077 for
+//!   ν = 7, → 1 as ν grows), so that `± sem` is a 68.27 % interval. The
+//!   lag-1 form (ν = K − 1) gets the same factor.
+//! - **Correlation across batch edges.** Neighbouring revolutions
+//!   correlate (ρ₁ = 0.30 under ARW), so a batch of b values has the
+//!   variance `σ²/b·(1 + 2ρ₁(b − 1)/b)` while the mean of all K has
+//!   `σ²/K·(1 + 2ρ₁(K − 1)/K)`: batches of b = 6 see 5 % too little
+//!   variance, and consecutive batch means correlate by
+//!   `r = ρ₁/(b + 2ρ₁(b − 1))`, which lowers their sample variance by a
+//!   further `1 − 2r/B`. Both are undone with the values' own lag-1
+//!   autocorrelation ρ̂₁ (clamped to [0, 1]), i.e. assuming the lag-1-only
+//!   correlation of ARW-dominated revolutions (METHOD §7); for a slower
+//!   correlation (drifting columns) the same factor still moves the
+//!   estimate the right way, up, by at most 8 % (ρ̂₁ = 1, 5 batches).
 
 use crate::earth::RAD_S_TO_DEG_H;
 use crate::plan::{Plan, Revolution};
@@ -196,6 +232,7 @@ pub fn annotate_gyro(rows: &mut [RevolutionRow], plan: &Plan) {
         })
         .collect();
     let w = plan.omega_r().abs() * RAD_S_TO_DEG_H;
+    let dof = ResidualDof::new(plan.samples_per_revolution());
     for (k, row) in rows.iter_mut().enumerate() {
         let lo = k.saturating_sub(POOL);
         let hi = (k + POOL + 1).min(est.len());
@@ -205,7 +242,12 @@ pub fn annotate_gyro(rows: &mut [RevolutionRow], plan: &Plan) {
         } else {
             f64::NAN
         };
-        let (sc, ss) = ((n2 * fits[k].var_c).sqrt(), (n2 * fits[k].var_s).sqrt());
+        // ± σ as a 68.27 % interval despite the N² estimate's own noise.
+        let t = t_factor(dof.pooled(pooled.len()));
+        let (sc, ss) = (
+            t * (n2 * fits[k].var_c).sqrt(),
+            t * (n2 * fits[k].var_s).sqrt(),
+        );
         row.tilt_z_sigma_urad = sc * 1e6;
         row.tilt_x_sigma_urad = ss * 1e6;
         row.frame_rate_x_sigma_deg_h = sc * w;
@@ -216,6 +258,81 @@ pub fn annotate_gyro(rows: &mut [RevolutionRow], plan: &Plan) {
         plan.period_s(),
         neighbour_correlation(plan.samples_per_revolution()),
     );
+}
+
+/// The noise of the N² estimate (module docs): under ARW, the normalised
+/// squared residual `q = r²/E[r²]` of a complete revolution has
+/// `Var q = 2·tr((MΣ)²)/tr(MΣ)²` (M = I − P the fit's residual projection,
+/// Σ the covariance of y) and, with its neighbour (whose windows overlap
+/// its own), `Cov = 2·tr(MΣ₀₁MΣ₁₀)/tr(MΣ)²`; revolutions two apart share
+/// no data. The mean of p consecutive ones then has
+/// `ν = 2/Var = p²/(p·d + 2(p − 1)·x)` degrees of freedom (Satterthwaite),
+/// `d`, `x` the traces' ratios. Partial revolutions are counted as complete.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ResidualDof {
+    /// `tr((MΣ)²)/tr(MΣ)²`.
+    pub d: f64,
+    /// `tr(MΣ₀₁MΣ₁₀)/tr(MΣ)²`.
+    pub x: f64,
+}
+
+impl ResidualDof {
+    /// For complete revolutions of `n` samples (evaluated on a grid of at
+    /// most [`MAX_EXACT`] window starts: the ratios are scale-free).
+    pub fn new(n: f64) -> ResidualDof {
+        let n = if n > MAX_EXACT as f64 {
+            MAX_EXACT as f64
+        } else {
+            n.max(4.0)
+        };
+        let m = n.round() as usize;
+        let h = n / 2.0;
+        let omega = std::f64::consts::TAU / n;
+        let (a_c, a_s) = weights(m, omega, 0.0);
+        let trig: Vec<(f64, f64)> = (0..m)
+            .map(|i| {
+                let (s, c) = (omega * i as f64).sin_cos();
+                (c, s)
+            })
+            .collect();
+        // MΣ for a covariance block `cov(i, j)`: Σ − c·(a_Cᵀ Σ) − s·(a_Sᵀ Σ).
+        let m_times = |cov: &dyn Fn(usize, usize) -> f64| -> Vec<f64> {
+            let mut out = vec![0.0; m * m];
+            for j in 0..m {
+                let (mut ac, mut as_) = (0.0, 0.0);
+                for l in 0..m {
+                    let v = cov(l, j);
+                    ac += a_c[l] * v;
+                    as_ += a_s[l] * v;
+                }
+                for i in 0..m {
+                    out[i * m + j] = cov(i, j) - trig[i].0 * ac - trig[i].1 * as_;
+                }
+            }
+            out
+        };
+        let k = |d: f64| kernel(d.abs(), h);
+        let b00 = m_times(&|i, j| k(i as f64 - j as f64));
+        let b01 = m_times(&|i, j| k(i as f64 - j as f64 - n));
+        let b10 = m_times(&|i, j| k(i as f64 + n - j as f64));
+        let trace: f64 = (0..m).map(|i| b00[i * m + i]).sum();
+        let tr_prod = |u: &[f64], v: &[f64]| -> f64 {
+            (0..m)
+                .map(|i| (0..m).map(|j| u[i * m + j] * v[j * m + i]).sum::<f64>())
+                .sum()
+        };
+        ResidualDof {
+            d: tr_prod(&b00, &b00) / (trace * trace),
+            x: tr_prod(&b01, &b10) / (trace * trace),
+        }
+    }
+
+    /// The degrees of freedom of the mean of `p` consecutive revolutions'
+    /// `q` (NaN for p = 0).
+    pub fn pooled(&self, p: usize) -> f64 {
+        let p = p as f64;
+        p * p / (p * self.d + 2.0 * (p - 1.0).max(0.0) * self.x)
+    }
 }
 
 /// One revolution's frame rate and its σ about one axis, as the attitude
@@ -323,8 +440,10 @@ pub fn integrate_attitude<R: RateRow>(rows: &mut [R], period_s: f64, rho: f64) {
 }
 
 /// The standard error of the mean of `values` (in order; non-finite ones
-/// skipped), accounting for correlation between neighbours (module docs).
-/// NaN for fewer than 2 values.
+/// skipped), accounting for correlation between neighbours and scaled by
+/// [`t_factor`] for the degrees of freedom it was estimated with, so that
+/// `mean ± sem` is a 68.27 % interval (module docs). NaN for fewer than 2
+/// values.
 pub fn mean_sem(values: &[f64]) -> f64 {
     let v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).collect();
     let k = v.len();
@@ -381,12 +500,11 @@ impl Sem {
     pub fn push(&mut self, x: f64) {
         let d = x - self.mean;
         self.dev2 += d * d;
-        if self.b == 0 {
-            if let Some(p) = self.prev {
-                self.lag1 += p * d;
-            }
-            self.prev = Some(d);
-        } else {
+        if let Some(p) = self.prev {
+            self.lag1 += p * d;
+        }
+        self.prev = Some(d);
+        if self.b != 0 {
             self.batch_sum += x;
             self.batch_n += 1;
             if self.batch_n == self.b {
@@ -404,21 +522,52 @@ impl Sem {
             return f64::NAN;
         }
         let var = self.dev2 / (k - 1) as f64;
+        let rho1 = if var > 0.0 {
+            (self.lag1 / (k - 1) as f64 / var).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
         if self.b == 0 {
-            let rho1 = if var > 0.0 {
-                (self.lag1 / (k - 1) as f64 / var).clamp(0.0, 1.0)
-            } else {
-                0.0
-            };
-            return (var / k as f64 * (1.0 + 2.0 * rho1)).sqrt();
+            return (var / k as f64 * (1.0 + 2.0 * rho1)).sqrt() * t_factor((k - 1) as f64);
         }
         let batches = self.means.len();
         let m = self.means.iter().sum::<f64>() / batches as f64;
         let var_means =
             self.means.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (batches - 1) as f64;
         // The batch means' variance is that of a mean of b values; the mean
-        // of all K is one of K/b of them.
-        (var_means * self.b as f64 / k as f64).sqrt()
+        // of all K is one of K/b of them; with the lag-1 correlation across
+        // the batches' edges undone (module docs).
+        let (b, kf, nb) = (self.b as f64, k as f64, batches as f64);
+        let within = (1.0 + 2.0 * rho1 * (kf - 1.0) / kf) / (1.0 + 2.0 * rho1 * (b - 1.0) / b);
+        let r = rho1 / (b + 2.0 * rho1 * (b - 1.0));
+        let edges = 1.0 / (1.0 - 2.0 * r / nb);
+        (var_means * b / kf * within * edges).sqrt() * t_factor(nb - 1.0)
+    }
+}
+
+/// Student's t quantile at Φ(1) = 0.841345 for `nu` degrees of freedom:
+/// the factor that turns a standard error estimated with ν degrees of
+/// freedom into the half-width of a 68.27 % interval (module docs). Exact
+/// for ν = 1, 2; for ν ≥ 3 the Cornish–Fisher expansion in 1/ν to the
+/// fourth order (within 2·10⁻⁴ of the exact quantile at ν = 3, 10⁻⁵ at
+/// ν = 5); 1 for ν → ∞; NaN for ν < 1.
+pub fn t_factor(nu: f64) -> f64 {
+    // p = Φ(1).
+    const P: f64 = 0.841_344_746_068_543;
+    if nu.is_nan() || nu < 1.0 {
+        f64::NAN
+    } else if nu < 2.0 {
+        // ν = 1 (Cauchy): tan(π(p − ½)).
+        (std::f64::consts::PI * (P - 0.5)).tan()
+    } else if nu < 3.0 {
+        // ν = 2: (2p − 1)/√(2p(1 − p)).
+        (2.0 * P - 1.0) / (2.0 * P * (1.0 - P)).sqrt()
+    } else {
+        // z = 1: t = z + (z³ + z)/(4ν) + (5z⁵ + 16z³ + 3z)/(96ν²)
+        //   + (3z⁷ + 19z⁵ + 17z³ − 15z)/(384ν³)
+        //   + (79z⁹ + 776z⁷ + 1482z⁵ − 1920z³ − 945z)/(92160ν⁴).
+        let v = 1.0 / nu;
+        1.0 + v * (0.5 + v * (0.25 + v * (0.0625 - v * 528.0 / 92160.0)))
     }
 }
 
@@ -502,6 +651,88 @@ mod tests {
         }
         let rho = neighbour_correlation(50.0);
         assert!((rho - 0.30).abs() < 0.02, "ρ {rho}");
+    }
+
+    #[test]
+    fn residual_dof_matches_a_simulation() {
+        // The ARW Monte Carlo's mean square residual of one revolution
+        // (n = 50): its relative variance is 2/ν₁ = 2d.
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, StandardNormal};
+        let (m, n) = (50usize, 50usize);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let h = n / 2;
+        let omega = std::f64::consts::TAU / n as f64;
+        let (a_c, a_s) = weights(m, omega, 0.0);
+        let runs = 4000;
+        let mut theta = vec![0.0f64; 2 * m + 2 * h];
+        let (mut s1, mut s2, mut s12) = (0.0, 0.0, 0.0);
+        for _ in 0..runs {
+            for k in 1..theta.len() {
+                let e: f64 = StandardNormal.sample(&mut rng);
+                theta[k] = theta[k - 1] + e;
+            }
+            let r2 = |start: usize| {
+                let y: Vec<f64> = (start..start + m)
+                    .map(|i| (theta[i + 2 * h] - 2.0 * theta[i + h] + theta[i]) / 4.0)
+                    .collect();
+                let c: f64 = y.iter().zip(&a_c).map(|(y, a)| y * a).sum();
+                let s: f64 = y.iter().zip(&a_s).map(|(y, a)| y * a).sum();
+                (0..m)
+                    .map(|i| {
+                        let (sn, cs) = (omega * i as f64).sin_cos();
+                        (y[i] - c * cs - s * sn).powi(2)
+                    })
+                    .sum::<f64>()
+            };
+            let (q0, q1) = (r2(0), r2(m));
+            s1 += q0 + q1;
+            s2 += q0 * q0 + q1 * q1;
+            s12 += q0 * q1;
+        }
+        let r = runs as f64;
+        let mean = s1 / (2.0 * r);
+        let rel_var = (s2 / (2.0 * r) - mean * mean) / (mean * mean);
+        let rel_cov = (s12 / r - mean * mean) / (mean * mean);
+        let dof = ResidualDof::new(n as f64);
+        // A relative variance from 8000 values of a χ² with ~4 degrees of
+        // freedom is itself uncertain by ~√(2/8000)·(1 + kurtosis) ≈ 5 %; 15 %.
+        assert!(
+            (rel_var / (2.0 * dof.d) - 1.0).abs() < 0.15,
+            "Var q: simulated {rel_var}, model {}",
+            2.0 * dof.d
+        );
+        assert!(
+            (rel_cov - 2.0 * dof.x).abs() < 0.1 * rel_var,
+            "Cov q: simulated {rel_cov}, model {}",
+            2.0 * dof.x
+        );
+        println!(
+            "d {} x {} ν(1) {} ν(17) {}",
+            dof.d,
+            dof.x,
+            dof.pooled(1),
+            dof.pooled(17)
+        );
+    }
+
+    #[test]
+    fn t_factor_matches_the_exact_quantiles() {
+        // Student's t quantiles at Φ(1) (scipy.stats.t.ppf(0.841345, ν)).
+        for (nu, exact) in [
+            (1.0, 1.837_337_2),
+            (2.0, 1.321_277_4),
+            (3.0, 1.196_881_4),
+            (5.0, 1.110_506_6),
+            (7.0, 1.076_713_4),
+            (30.0, 1.016_946_8),
+            (100.0, 1.005_025_1),
+        ] {
+            let t = t_factor(nu);
+            assert!((t / exact - 1.0).abs() < 2e-4, "ν {nu}: {t} vs {exact}");
+        }
+        assert!((t_factor(1e9) - 1.0).abs() < 1e-9);
+        assert!(t_factor(0.5).is_nan());
     }
 
     #[test]

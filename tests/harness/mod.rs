@@ -16,6 +16,23 @@
 //! - Fit residual: 0.01 µrad, like every µrad column (see the backends'
 //!   docs for how they keep Σ(y − ŷ)² from cancelling).
 //! - Invalid counts: equal; the other statistics only where both are valid.
+//! - Frame rate (`frame_rate_*_deg_h = ∓ωr·C`, `±ωr·S`): the tilt's
+//!   0.01 µrad times |ωr|, in °/h (at 2 rotations/s: 1e-8 rad · 12.6 rad/s
+//!   = 1.3·10⁻⁷ rad/s = 0.026 °/h).
+//! - σ columns (`tilt_*_sigma_urad`, `frame_rate_*_sigma_deg_h`): the σ of
+//!   revolution k is `√(N²·Var_k)` with `N² = mean_j r_j²/E_j[r²]` over
+//!   its pool j (the rows' own and ±[`POOL`] neighbours' residuals r_j, the
+//!   ARW model's expected `E_j[r²]` per unit `N²Δt`). As a root mean square
+//!   of `r_j/√E_j` it moves by at most `max_j δr_j/√E_j`, so with
+//!   δr ≤ 0.01 µrad: `δσ_k ≤ 0.01 µrad·√(Var_k / min_j E_j)` (1.14 × 0.01
+//!   µrad for complete revolutions), times the σ's t factor for the pool's
+//!   degrees of freedom (the same on both sides: ≤ 1.13, for a lone
+//!   revolution), times |ωr| for the frame rate's.
+//! - Attitude (the running sum of `rate·T` over the k + 1 revolutions since
+//!   the first usable one, bridges included): k + 1 times the frame rate's
+//!   tolerance times T. Its σ, `√(sᵀQs)` with `s` the rates' σ·T and `Q`
+//!   tridiagonal (1, ρ ≤ 0.3), is a norm: it moves by at most
+//!   `√λmax(Q)·‖δs‖ ≤ √(1 + 2ρ)·√(k + 1)·max δs`.
 #![allow(dead_code)]
 
 use rand::{Rng, SeedableRng};
@@ -28,8 +45,9 @@ use spinoff::npy::{Dtype, Samples};
 use spinoff::plan::Plan;
 use spinoff::progress::Progress;
 use spinoff::recording::Channel;
-use spinoff::solve::gyro_rows;
+use spinoff::solve::{RevolutionRow, gyro_rows};
 use spinoff::stats::RevStats;
+use spinoff::uncertainty::{self, POOL};
 
 /// The seed of every generated case (RustFFT's `RNG_SEED` idea).
 pub const SEED: u64 = 0x5b1d_0ff5_c0de;
@@ -292,8 +310,19 @@ pub fn compare(case: &Case, plan: &Plan, want: &[RevStats], got: &[RevStats], wh
     let period = plan.period_s();
     let drift_per_period = case.drift.abs() * period;
     let rate_floor = 1e-6 * (4.0 * case.amplitude + drift_per_period) / period * RAD_S_TO_DEG_H;
-    let rows_want = gyro_rows(0, plan, want, None);
-    let rows_got = gyro_rows(0, plan, got, None);
+    let rows_want = annotated_rows(plan, want);
+    let rows_got = annotated_rows(plan, got);
+    let sigma_tol = sigma_tolerances(plan, &rows_want, &rows_got);
+    let w_deg_h = plan.omega_r().abs() * RAD_S_TO_DEG_H;
+    let rate_tol = URAD_TOLERANCE * 1e-6 * w_deg_h;
+    let rho = uncertainty::neighbour_correlation(plan.samples_per_revolution());
+    let max_sigma_tol = sigma_tol
+        .iter()
+        .flat_map(|t| t.iter())
+        .copied()
+        .filter(|t| t.is_finite())
+        .fold(0.0f64, f64::max);
+    let first_usable = rows_want.iter().position(|r| r.valid && r.complete);
     let mut compared = 0;
     for (k, (w, g)) in want.iter().zip(got).enumerate() {
         let rev = &plan.revolutions().get(k);
@@ -342,6 +371,94 @@ pub fn compare(case: &Case, plan: &Plan, want: &[RevStats], got: &[RevStats], wh
                 at()
             );
         }
+        // The new columns (module docs): frame rate, its σ, the tilts' σ.
+        let [tol_c, tol_s] = sigma_tol[k];
+        for (a, b, tol, name) in [
+            (
+                rw.frame_rate_x_deg_h,
+                rg.frame_rate_x_deg_h,
+                rate_tol,
+                "frame rate x",
+            ),
+            (
+                rw.frame_rate_z_deg_h,
+                rg.frame_rate_z_deg_h,
+                rate_tol,
+                "frame rate z",
+            ),
+            (
+                rw.tilt_z_sigma_urad,
+                rg.tilt_z_sigma_urad,
+                tol_c,
+                "tilt z σ",
+            ),
+            (
+                rw.tilt_x_sigma_urad,
+                rg.tilt_x_sigma_urad,
+                tol_s,
+                "tilt x σ",
+            ),
+            (
+                rw.frame_rate_x_sigma_deg_h,
+                rg.frame_rate_x_sigma_deg_h,
+                tol_c * 1e-6 * w_deg_h,
+                "frame rate x σ",
+            ),
+            (
+                rw.frame_rate_z_sigma_deg_h,
+                rg.frame_rate_z_sigma_deg_h,
+                tol_s * 1e-6 * w_deg_h,
+                "frame rate z σ",
+            ),
+        ] {
+            assert!(
+                a.is_nan() && b.is_nan() || (a - b).abs() <= tol,
+                "{}: {name} {a} vs {b} (Δ {:.3e}, tolerance {tol:.3e})",
+                at(),
+                a - b
+            );
+        }
+        if let Some(first) = first_usable.filter(|&f| k >= f) {
+            let revs = (k - first + 1) as f64;
+            let att_tol = revs * rate_tol * period / RAD_S_TO_DEG_H * 1e6;
+            let att_sigma_tol =
+                (1.0 + 2.0 * rho).sqrt() * revs.sqrt() * max_sigma_tol * 1e-6 * w_deg_h * period
+                    / RAD_S_TO_DEG_H
+                    * 1e6;
+            for (a, b, tol, name) in [
+                (
+                    rw.attitude_x_urad,
+                    rg.attitude_x_urad,
+                    att_tol,
+                    "attitude x",
+                ),
+                (
+                    rw.attitude_z_urad,
+                    rg.attitude_z_urad,
+                    att_tol,
+                    "attitude z",
+                ),
+                (
+                    rw.attitude_x_sigma_urad,
+                    rg.attitude_x_sigma_urad,
+                    att_sigma_tol,
+                    "attitude x σ",
+                ),
+                (
+                    rw.attitude_z_sigma_urad,
+                    rg.attitude_z_sigma_urad,
+                    att_sigma_tol,
+                    "attitude z σ",
+                ),
+            ] {
+                assert!(
+                    a.is_nan() && b.is_nan() || (a - b).abs() <= tol,
+                    "{}: {name} {a} vs {b} µrad (Δ {:.3e}, tolerance {tol:.3e})",
+                    at(),
+                    a - b
+                );
+            }
+        }
         let (a, b) = (rw.rate_offset_deg_h, rg.rate_offset_deg_h);
         assert!(
             (a - b).abs() <= 1e-6 * a.abs() + rate_floor,
@@ -352,6 +469,41 @@ pub fn compare(case: &Case, plan: &Plan, want: &[RevStats], got: &[RevStats], wh
         compared += 1;
     }
     compared
+}
+
+/// One gyro's rows from `stats` with the σ and attitude columns filled
+/// (they need the neighbouring revolutions).
+fn annotated_rows(plan: &Plan, stats: &[RevStats]) -> Vec<RevolutionRow> {
+    let mut rows = gyro_rows(0, plan, stats, None);
+    uncertainty::annotate_gyro(&mut rows, plan);
+    rows
+}
+
+/// Per revolution, the tolerance (µrad) of the σ of C and of S: 0.01 µrad
+/// times `√(Var / min E[r²])` over the revolutions whose residuals were
+/// pooled (module docs), valid on either side.
+fn sigma_tolerances(plan: &Plan, a: &[RevolutionRow], b: &[RevolutionRow]) -> Vec<[f64; 2]> {
+    let noise = uncertainty::plan_noise(plan);
+    let fits: Vec<_> = plan.revolutions().iter().map(|r| noise(&r)).collect();
+    let dof = uncertainty::ResidualDof::new(plan.samples_per_revolution());
+    (0..fits.len())
+        .map(|k| {
+            let lo = k.saturating_sub(POOL);
+            let hi = (k + POOL + 1).min(fits.len());
+            let min_e = (lo..hi)
+                .filter(|&j| a[j].valid || b[j].valid)
+                .map(|j| fits[j].residual2)
+                .filter(|&e| e > 0.0)
+                .fold(f64::INFINITY, f64::min);
+            let pooled = (lo..hi).filter(|&j| a[j].valid).count();
+            let t = uncertainty::t_factor(dof.pooled(pooled));
+            let f = &fits[k];
+            [
+                t * URAD_TOLERANCE * (f.var_c / min_e).sqrt(),
+                t * URAD_TOLERANCE * (f.var_s / min_e).sqrt(),
+            ]
+        })
+        .collect()
 }
 
 /// Every µrad column (tilts, picks, residual) agrees with the reference

@@ -5,6 +5,7 @@
 mod common;
 
 mod closed_forms;
+mod coverage;
 mod noise;
 mod plan;
 mod recovery;
