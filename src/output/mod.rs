@@ -414,6 +414,7 @@ reverse = "rev<&>"
                 "revolutions.csv",
                 "pairs.npy",
                 "pairs.csv",
+                "allan.csv",
                 "summary.json",
                 "tilt.svg"
             ]
