@@ -1,10 +1,14 @@
-//! spinoff: rate-offset-free tilt from rotating gyros.
+//! spinoff: the bias-free frame rate, orientation change and north finding
+//! of rotating gyros, each with its 1σ.
 //!
 //! Implements the second-difference method of JP2016-161361A (see
 //! `METHOD.md`): a gyro spun at a constant rate about an axis orthogonal to
 //! its sensing axis; the second difference of its angle over half and one
-//! full rotation period cancels angle offset and rate offset exactly, leaving
-//! the deflection θx, θz of the spin axis.
+//! full rotation period cancels angle offset and rate offset exactly. What
+//! remains, per revolution, is C and S: on a real rate-integrating gyro on a
+//! rigid rig, the frame's angular rate ⊥ the spin axis divided by ωr (Earth
+//! rotation plus the base's motion, METHOD §9); in the patent's model (its
+//! eq 1), the deflection θx, θz of the spin axis.
 //!
 //! Data flow: [`manifest`] + [`npy`] → [`recording::Recording`] →
 //! [`plan::Plan`] per gyro → a backend's [`stats::RevStats`] per revolution →

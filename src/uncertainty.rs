@@ -221,7 +221,21 @@ pub fn annotate_gyro(rows: &mut [RevolutionRow], plan: &Plan) {
     let noise = plan_noise(plan);
     let revs = plan.revolutions();
     debug_assert_eq!(rows.len(), revs.len());
-    let fits: Vec<FitNoise> = revs.iter().map(|r| noise(&r)).collect();
+    // Complete revolutions share one FitNoise; only the (at most two)
+    // partial ones need their revolution located and their own kernel.
+    let n = plan.samples_per_revolution();
+    let full = fit_noise(n.round().max(4.0) as usize, n, 0.0);
+    let fits: Vec<FitNoise> = rows
+        .iter()
+        .enumerate()
+        .map(|(k, r)| {
+            if r.complete {
+                full
+            } else {
+                noise(&revs.get(k))
+            }
+        })
+        .collect();
     // N²Δt estimates from each valid revolution's residual.
     let est: Vec<Option<f64>> = rows
         .iter()
@@ -233,17 +247,39 @@ pub fn annotate_gyro(rows: &mut [RevolutionRow], plan: &Plan) {
         .collect();
     let w = plan.omega_r().abs() * RAD_S_TO_DEG_H;
     let dof = ResidualDof::new(plan.samples_per_revolution());
+    // The pool of row k is est[k − POOL ..= k + POOL]: a sliding sum (an
+    // O(1) update per row; at 2 rotations/s a recording has millions).
+    let (mut sum, mut count) = (0.0f64, 0usize);
+    let mut add = |e: Option<f64>, sign: f64| {
+        if let Some(e) = e {
+            sum += sign * e;
+            count = if sign > 0.0 { count + 1 } else { count - 1 };
+        }
+        (sum, count)
+    };
+    for e in est.iter().take(POOL) {
+        add(*e, 1.0);
+    }
+    let mut t_cache: Vec<f64> = Vec::new();
     for (k, row) in rows.iter_mut().enumerate() {
-        let lo = k.saturating_sub(POOL);
-        let hi = (k + POOL + 1).min(est.len());
-        let pooled: Vec<f64> = est[lo..hi].iter().flatten().copied().collect();
-        let n2 = if row.valid && !pooled.is_empty() {
-            pooled.iter().sum::<f64>() / pooled.len() as f64
+        if let Some(e) = est.get(k + POOL) {
+            add(*e, 1.0);
+        }
+        if k > POOL {
+            add(est[k - POOL - 1], -1.0);
+        }
+        let (s, pooled) = add(None, 1.0);
+        let n2 = if row.valid && pooled > 0 {
+            s.max(0.0) / pooled as f64
         } else {
             f64::NAN
         };
-        // ± σ as a 68.27 % interval despite the N² estimate's own noise.
-        let t = t_factor(dof.pooled(pooled.len()));
+        // ± σ as a 68.27 % interval despite the N² estimate's own noise
+        // (one factor per pool size, computed once).
+        if t_cache.len() <= pooled {
+            t_cache.extend((t_cache.len()..=pooled).map(|m| t_factor(dof.pooled(m))));
+        }
+        let t = t_cache[pooled];
         let (sc, ss) = (
             t * (n2 * fits[k].var_c).sqrt(),
             t * (n2 * fits[k].var_s).sqrt(),

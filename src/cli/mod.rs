@@ -28,7 +28,7 @@ pub struct Args {
 
 #[derive(Debug, Subcommand)]
 enum Command {
-    /// Simulate the patent's experiment, process it, print true vs recovered tilt, plot.
+    /// The patent's experiment as a real FOG records it: a static tilt invisible, north found, a turning base tracked, each ± 1σ against the truth.
     Demo {
         /// Where to put the recording and the results.
         #[arg(short, long, default_value = "spinoff-demo")]
@@ -45,7 +45,18 @@ enum Command {
         #[arg(short, long)]
         out: PathBuf,
     },
-    /// Process a recording into per-revolution tilt.
+    /// Process a recording: per revolution and pair, the frame's bias-free rate and orientation change with 1σ, and the patent's tilt reading.
+    ///
+    /// On a real rate-integrating gyro (FOG, RLG, MEMS) on a rigid rig,
+    /// `frame_rate_x_deg_h`, `frame_rate_z_deg_h` are the frame's angular rate
+    /// ⊥ the spin axis over each revolution, free of the gyro's bias (Earth
+    /// rate removed when the manifest has a [site]: the base's own rotation);
+    /// `attitude_x_urad`, `attitude_z_urad` their running integral, the
+    /// orientation change; a static tilt gives no signal. The `tilt_*` columns
+    /// are the same numbers divided by the turntable rate: the tilt of the
+    /// spin axis only in the patent's model (eq 1). Every number has a 1σ
+    /// column (`*_sigma_*`); summary.json gives means with their standard
+    /// errors and each pair's latitude and azimuth with 1σ.
     Process {
         /// The recording's manifest.toml.
         manifest: PathBuf,
