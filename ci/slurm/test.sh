@@ -101,9 +101,9 @@ dtype = "$dtype"
 layout = "${layouts[(i / 2) % 2]}"
 quantity = "${quantities[(i / 3) % 3]}"
 $units
-[tilt]
-x_urad = $((10 * i - 100))
-z_urad = 25.0
+[base]
+tilt_x_urad = $((10 * i - 100))
+tilt_z_urad = 25.0
 TOML
     for p in $(seq 1 $(( i % 3 + 1 ))); do   # 1 to 3 pairs: 2, 4 or 6 gyros
       printf '[[gyro]]\nname = "f%d"\nrotation_hz = %d.%d\n' "$p" "$rate" "$p"

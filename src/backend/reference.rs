@@ -52,11 +52,7 @@ impl Backend for ReferenceBackend {
         progress: &Progress,
     ) -> Result<()> {
         super::check_jobs("reference", channels, plans)?;
-        let parts: Vec<(usize, usize)> = plans
-            .iter()
-            .enumerate()
-            .map(|(g, p)| (g, p.revolutions().len()))
-            .collect();
+        let parts = crate::backend::sink::one_part_per_gyro(plans);
         let mut writers = sink.writers(&parts)?;
         for ((channel, plan), writer) in channels.iter().zip(plans).zip(&mut writers) {
             let (theta, invalid) = angle_rad(channel, plan.sample_rate_hz());

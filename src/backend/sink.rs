@@ -246,6 +246,15 @@ impl<T, M> Drop for Writer<'_, T, M> {
     }
 }
 
+/// The parts of a backend that writes each gyro whole: `(g, revolutions)`.
+pub fn one_part_per_gyro(plans: &[Plan]) -> Vec<(usize, usize)> {
+    plans
+        .iter()
+        .enumerate()
+        .map(|(g, p)| (g, p.revolutions().len()))
+        .collect()
+}
+
 /// Every revolution's statistics of `plans`, per gyro: `stream` runs a
 /// backend into a [`Table`] of [`KeepStats`].
 pub fn collect(

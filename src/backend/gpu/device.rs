@@ -106,11 +106,7 @@ impl Backend for GpuBackend {
             progress,
         )?;
         // One part per gyro: the device's results come back whole.
-        let parts: Vec<(usize, usize)> = plans
-            .iter()
-            .enumerate()
-            .map(|(g, p)| (g, p.revolutions().len()))
-            .collect();
+        let parts = crate::backend::sink::one_part_per_gyro(plans);
         let mut writers = sink.writers(&parts)?;
         for ((plan, stats), writer) in plans.iter().zip(&run.stats).zip(&mut writers) {
             for (rev, st) in plan.revolutions().iter().zip(stats) {
