@@ -11,8 +11,11 @@
 use std::mem::MaybeUninit;
 use std::ops::Range;
 
-/// Below this many bytes the advice is not worth a system call.
-const ADVISE_BYTES: usize = 8 << 20;
+/// Below this many bytes the advice is not worth a system call: one huge
+/// page (2 MiB on x86-64), which replaces 512 faults by one. (Kept
+/// statistics are one vector per gyro: 6 MB each for a 4 Mi-sample gyro at
+/// 2 rotations/s, which a larger threshold left to 4 KiB faults.)
+const ADVISE_BYTES: usize = 2 << 20;
 
 /// An empty vector with room for `capacity` elements, advised into huge
 /// pages when it is large (see the module docs).

@@ -384,6 +384,12 @@ fn tasks(jobs: &[Job<'_>]) -> Vec<Task> {
 /// [`SPAN_STARTS`] window starts (or more for long revolutions, below):
 /// fills `out` with them, each computed once, and returns one past its last
 /// position and its footprint (first and last sample).
+///
+/// Inlined into the SIMD entry points ([`dispatch`]), where copying a
+/// 160-byte [`Revolution`] is a few vector moves; compiled for the baseline
+/// target it was a `memcpy` call per revolution (12 % of the kernel at
+/// 2 rotations/s).
+#[inline(always)]
 fn next_span(
     plan: &Plan,
     r: usize,

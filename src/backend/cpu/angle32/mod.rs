@@ -194,6 +194,23 @@ pub struct Buffers {
     d2h: Grow<f32>,
     d2l: Grow<f32>,
     steps: Grow<f32>,
+    picks: PickScratch,
+}
+
+/// Each revolution's quarter-phase picks and its own predictor, of a span.
+#[derive(Clone, Debug, Default)]
+struct PickScratch {
+    picks: Vec<[f64; 4]>,
+    predictors: Vec<[f64; 2]>,
+}
+
+impl PickScratch {
+    /// Room for `n` revolutions (every entry is written before it is read).
+    fn sized(&mut self, n: usize) -> (&mut [[f64; 4]], &mut [[f64; 2]]) {
+        self.picks.resize(n, [f64::NAN; 4]);
+        self.predictors.resize(n, [f64::NAN; 2]);
+        (&mut self.picks[..], &mut self.predictors[..])
+    }
 }
 
 impl Buffers {
@@ -208,6 +225,8 @@ impl Buffers {
         ] {
             v.poison(f32::NAN);
         }
+        self.picks.picks.fill([f64::NAN; 4]);
+        self.picks.predictors.fill([f64::NAN; 2]);
     }
 }
 
@@ -312,25 +331,36 @@ pub fn span<S: Simd>(
     let twice_offset = 2.0 * f64::from(reference.unwrap_or(0.0));
     // The compact pass proved the samples finite.
     let finite = compact || all_finite(s, x);
+    // The picks' scratch, taken out of `b` while the view borrows the rest.
+    let mut pick_scratch = std::mem::take(&mut b.picks);
     let view = View::new(k, b, compact);
     let mut rotation = Rotation::default();
     let q = 0.25 * k.scale;
-    // The quarter-phase picks (rad), NaN where the instant is not in the data.
+    // Pass 1, the quarter-phase picks (rad; NaN where the instant is not
+    // in the data) and the predictor from them, of every revolution: no
+    // revolution's picks wait for another's sums, so out-of-order execution
+    // overlaps them (at 2 rotations/s the per-revolution work, not the
+    // samples, is the cost).
     let mut weights = phase::PickWeights::default();
+    let (picks, own) = pick_scratch.sized(revs.len());
+    for ((rev, p), c) in revs.iter().zip(picks.iter_mut()).zip(own.iter_mut()) {
+        (*p, *c) = picks_at(&view, rev, q, base, &mut weights);
+    }
+    // Pass 2, each revolution's sums about its predictor.
     for (r, rev) in revs.iter().enumerate() {
-        let (picks, mut cs) = picks_at(&view, rev, q, base, &mut weights);
         // The predictor the sums are taken about ([`super::finish`]): y ≈
         // C cos φ + S sin φ with C, S from the picks (C = y(0) = −y(π),
         // S = y(π/2) = −y(3π/2)); a component whose picks fall outside a
-        // partial revolution is borrowed from a neighbour in the span. Its
-        // accuracy only decides how small the f32 sums' error is.
+        // partial revolution is borrowed from a neighbour in the span (its
+        // own predictor, not one borrowed in turn). Its accuracy only
+        // decides how small the f32 sums' error is.
+        let mut cs = own[r];
         if cs.iter().any(|x| !x.is_finite()) {
             for other in [r + 1, r.wrapping_sub(1)] {
-                if let Some(o) = revs.get(other) {
-                    let (_, borrowed) = picks_at(&view, o, q, base, &mut weights);
+                if let Some(borrowed) = own.get(other) {
                     for (x, y) in cs.iter_mut().zip(borrowed) {
                         if !x.is_finite() {
-                            *x = y;
+                            *x = *y;
                         }
                     }
                 }
@@ -356,7 +386,7 @@ pub fn span<S: Simd>(
         );
         sums[3] += twice_offset * (rev.end - rev.start) as f64;
         let mut st = super::finish(table, rev, sums, k.scale, &mut rotation, ab);
-        st.picks = picks;
+        st.picks = picks[r];
         if !finite {
             let (lo, hi) = rev.footprint;
             st.invalid = x[lo - base..=hi - base]
@@ -366,6 +396,7 @@ pub fn span<S: Simd>(
         }
         out.push(rev, st);
     }
+    b.picks = pick_scratch;
 }
 
 /// The quarter-phase picks (rad) of `rev`, NaN where the instant is not in
