@@ -34,7 +34,10 @@ pub struct BatchArgs {
     /// recognises copies that did not).
     #[arg(long)]
     rehash: bool,
-    /// Skip revolutions.csv (revolutions.npy holds the same rows).
+    /// Skip the CSVs (revolutions.csv, pairs.csv, allan.csv; the .npy files
+    /// hold the same rows). Without it each row CSV is written only up to
+    /// 100000 rows, and the .npy files hold the lean rows (`spinoff process
+    /// --full --csv` writes the full ones).
     #[arg(long)]
     no_csv: bool,
     /// Skip tilt.svg.
@@ -99,6 +102,7 @@ pub fn run(args: BatchArgs, quiet: bool) -> Result<()> {
             plot: !args.no_plot,
             // (batch syncs its results whatever this says: see batch::stage)
             durable: true,
+            ..OutputOptions::default()
         },
         rehash: args.rehash,
         quiet,

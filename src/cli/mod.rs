@@ -68,10 +68,20 @@ enum Command {
         /// Which backend computes the per-revolution statistics.
         #[arg(long, value_enum, default_value_t = BackendKind::Auto)]
         backend: BackendKind,
-        /// Skip revolutions.csv (revolutions.npy holds the same rows) and the
-        /// Allan deviation of the per-revolution series (allan.csv).
-        #[arg(long)]
+        /// Skip the CSVs: revolutions.csv and pairs.csv (the .npy files hold
+        /// the same rows) and the Allan deviation of the per-revolution
+        /// series (allan.csv).
+        #[arg(long, conflicts_with = "csv")]
         no_csv: bool,
+        /// Write revolutions.csv and pairs.csv whatever their size (by default
+        /// each only up to 100000 rows; the .npy files hold every row).
+        #[arg(long)]
+        csv: bool,
+        /// Write the full f64 rows (every column of revolutions.csv) in
+        /// revolutions.npy and pairs.npy instead of the lean rows (f32 rates,
+        /// packed flags, no derivable columns; README "Formats").
+        #[arg(long)]
+        full: bool,
         /// Skip tilt.svg.
         #[arg(long)]
         no_plot: bool,
@@ -177,13 +187,18 @@ pub fn run(args: Args) -> Result<()> {
             out,
             backend,
             no_csv,
+            csv,
+            full,
             no_plot,
             fsync,
         } => {
             let opts = OutputOptions {
                 revolutions_csv: !no_csv,
+                csv_always: csv,
+                full,
                 plot: !no_plot,
                 durable: fsync,
+                ..OutputOptions::default()
             };
             process::run(&manifest, &out, backend, &opts, quiet).map(|_| ())
         }

@@ -28,6 +28,9 @@ pub fn run(
     let written = write_results(&results, out, opts)?;
     if !quiet {
         print_table(&results);
+        for note in &written.notes {
+            println!("spinoff: {note}");
+        }
         let s = &results.summary;
         println!(
             "{} backend: {:.1} MB in {:.3} s ({:.2} GB/s kernel); results in {}",

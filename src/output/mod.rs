@@ -31,17 +31,34 @@ use std::path::{Path, PathBuf};
 pub use atomic::{AtomicDir, write_file_atomic};
 pub use plot::tilt_svg;
 pub(crate) use plot::{PALETTE, xml_escape};
+pub use table::{Format, LEAN_F32_MAX_URAD};
 pub(crate) use table::{csv_field, float_text};
 
 use crate::error::{Error, Result};
 use crate::process::{Results, Summary};
+use crate::solve::{PairRow, RevolutionRow};
 
-/// Which optional files to write.
+/// `revolutions.csv` and `pairs.csv` are written by default only up to this
+/// many rows (each file its own count): 10⁵ rows are about 30 MB of CSV and a
+/// few seconds of parsing; beyond, the `.npy` holds the rows and `--csv`
+/// still writes the CSV.
+pub const CSV_ROW_LIMIT: usize = 100_000;
+
+/// Which optional files to write, and in which form.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct OutputOptions {
-    /// Write `revolutions.csv` (the `.npy` is always written; the CSV of a
-    /// huge run is large and slow to read).
+    /// Write the row CSVs (`revolutions.csv`, `pairs.csv`, up to
+    /// [`OutputOptions::csv_row_limit`] rows unless [`OutputOptions::csv_always`])
+    /// and `allan.csv`; `false` is `--no-csv`: none of them.
     pub revolutions_csv: bool,
+    /// Write the row CSVs whatever their size (`--csv`).
+    pub csv_always: bool,
+    /// The most rows a row CSV has when written by default ([`CSV_ROW_LIMIT`];
+    /// a parameter so that tests can exceed it with a small recording).
+    pub csv_row_limit: usize,
+    /// Write the full f64 rows in `revolutions.npy` and `pairs.npy`
+    /// (`--full`) instead of the lean rows (module docs).
+    pub full: bool,
     /// Write `tilt.svg`.
     pub plot: bool,
     /// Make the results durable before they appear: every file and the
@@ -58,6 +75,9 @@ impl Default for OutputOptions {
     fn default() -> Self {
         OutputOptions {
             revolutions_csv: true,
+            csv_always: false,
+            csv_row_limit: CSV_ROW_LIMIT,
+            full: false,
             plot: true,
             durable: false,
         }
@@ -71,10 +91,90 @@ pub struct Written {
     pub dir: PathBuf,
     /// Every file written in it, in the order written.
     pub files: Vec<PathBuf>,
+    /// One line per choice the user should hear of (a CSV skipped for its
+    /// size, a full row written where the lean one would not hold it), for
+    /// stdout; `summary.json`'s `outputs` records the same.
+    pub notes: Vec<String>,
 }
 
 /// The file that marks a directory as spinoff's results, so replacing it is safe.
 const MARKER: &str = "summary.json";
+
+/// How the files were written: `summary.json`'s `outputs`.
+#[derive(Clone, Debug, PartialEq, Eq, serde::Serialize)]
+pub struct Outputs {
+    /// `lean` or `full`: which row `revolutions.npy` holds.
+    pub revolutions_npy: &'static str,
+    /// `lean` or `full`, for `pairs.npy`.
+    pub pairs_npy: &'static str,
+    /// `written`, `skipped` (over the row limit) or `not asked` (`--no-csv`).
+    pub revolutions_csv: &'static str,
+    /// The same for `pairs.csv`.
+    pub pairs_csv: &'static str,
+    /// The row limit of a CSV written by default.
+    pub csv_row_limit: usize,
+    /// The flags in the lean `revolutions.npy`'s `flags` byte, bit 0 first.
+    pub revolutions_flags: &'static [&'static str],
+    /// The same for `pairs.npy`.
+    pub pairs_flags: &'static [&'static str],
+}
+
+/// Which row `name` holds (`revolutions.npy` or `pairs.npy`): the lean one
+/// unless `full` or a row that it would not hold within its bounds
+/// ([`table::Record::lean_fits`]; a note then says why).
+fn npy_format<R: table::Record>(
+    name: &str,
+    rows: &[R],
+    full: bool,
+    deg_h_per_urad: impl Fn(&R) -> f64 + Sync,
+    notes: &mut Vec<String>,
+) -> Format {
+    use rayon::prelude::*;
+    if full {
+        return Format::Full;
+    }
+    match rows
+        .par_iter()
+        .position_first(|r| !r.lean_fits(deg_h_per_urad(r)))
+    {
+        None => Format::Lean,
+        Some(k) => {
+            notes.push(format!(
+                "{name}: the full f64 row, since row {k} has a value beyond the lean row's range (index > 65535, revolution beyond i32, or a rate over {} µrad of tilt equivalent)",
+                table::LEAN_F32_MAX_URAD
+            ));
+            Format::Full
+        }
+    }
+}
+
+/// Whether a row CSV of `rows` rows is written (and what `outputs` says).
+fn csv_choice(
+    name: &str,
+    rows: usize,
+    opts: &OutputOptions,
+    notes: &mut Vec<String>,
+) -> &'static str {
+    if !opts.revolutions_csv {
+        "not asked"
+    } else if opts.csv_always || rows <= opts.csv_row_limit {
+        "written"
+    } else {
+        notes.push(format!(
+            "{name} not written: {rows} rows > {} (the .npy holds the same rows; --csv writes it)",
+            opts.csv_row_limit
+        ));
+        "skipped"
+    }
+}
+
+/// |ωr| in °/h per µrad of tilt for a nominal rate of `rotation_hz` (0 when
+/// unknown: then only non-finite rates fit the lean row).
+fn deg_h_per_urad(rotation_hz: Option<f64>) -> f64 {
+    rotation_hz.map_or(0.0, |f| {
+        (std::f64::consts::TAU * f).abs() * crate::earth::RAD_S_TO_DEG_H * 1e-6
+    })
+}
 
 /// Writes `results` into `out_dir` (created, or replaced whole if it holds
 /// earlier results); on any error nothing is left at `out_dir` beyond what
@@ -89,9 +189,8 @@ pub fn write_results(results: &Results, out_dir: &Path, opts: &OutputOptions) ->
         &results.gyro_names,
         results.rows.iter().map(|r| r.gyro),
     )?;
-    let pair_names: Vec<String> = results
-        .summary
-        .manifest
+    let manifest = &results.summary.manifest;
+    let pair_names: Vec<String> = manifest
         .pair
         .iter()
         .map(|p| format!("{}/{}", p.forward, p.reverse))
@@ -104,6 +203,44 @@ pub fn write_results(results: &Results, out_dir: &Path, opts: &OutputOptions) ->
     )?;
     check_replaceable(out_dir, MARKER)?;
 
+    let gyro_rate: Vec<f64> = manifest
+        .gyro
+        .iter()
+        .map(|g| deg_h_per_urad(Some(g.rotation_hz)))
+        .collect();
+    let pair_rate: Vec<f64> = manifest
+        .pair
+        .iter()
+        .map(|p| {
+            let forward = manifest.gyro.iter().find(|g| g.name == p.forward);
+            deg_h_per_urad(forward.map(|g| g.rotation_hz))
+        })
+        .collect();
+    let mut notes = Vec::new();
+    let rev_format = npy_format(
+        "revolutions.npy",
+        &results.rows,
+        opts.full,
+        |r| gyro_rate.get(r.gyro as usize).copied().unwrap_or(0.0),
+        &mut notes,
+    );
+    let pair_format = npy_format(
+        "pairs.npy",
+        &results.pairs,
+        opts.full,
+        |p| pair_rate.get(p.pair as usize).copied().unwrap_or(0.0),
+        &mut notes,
+    );
+    let outputs = Outputs {
+        revolutions_npy: format_name(rev_format),
+        pairs_npy: format_name(pair_format),
+        revolutions_csv: csv_choice("revolutions.csv", results.rows.len(), opts, &mut notes),
+        pairs_csv: csv_choice("pairs.csv", results.pairs.len(), opts, &mut notes),
+        csv_row_limit: opts.csv_row_limit,
+        revolutions_flags: <RevolutionRow as table::Record>::LEAN_FLAGS,
+        pairs_flags: <PairRow as table::Record>::LEAN_FLAGS,
+    };
+
     let dir = AtomicDir::create(out_dir)?;
     let mut names: Vec<&str> = Vec::new();
     let mut file =
@@ -113,22 +250,26 @@ pub fn write_results(results: &Results, out_dir: &Path, opts: &OutputOptions) ->
             Ok::<(), Error>(())
         };
     file("revolutions.npy", &mut |w| {
-        table::write_npy_file(w, &results.rows)
+        table::write_npy_file(w, &results.rows, rev_format)
     })?;
-    if opts.revolutions_csv {
+    if outputs.revolutions_csv == "written" {
         file("revolutions.csv", &mut |w| {
             table::write_csv(w, &results.rows, &gyro_labels)
         })?;
     }
-    file("pairs.npy", &mut |w| table::write_npy(w, &results.pairs))?;
-    file("pairs.csv", &mut |w| {
-        table::write_csv(w, &results.pairs, &pair_labels)
+    file("pairs.npy", &mut |w| {
+        table::write_npy(w, &results.pairs, pair_format)
     })?;
+    if outputs.pairs_csv == "written" {
+        file("pairs.csv", &mut |w| {
+            table::write_csv(w, &results.pairs, &pair_labels)
+        })?;
+    }
     if opts.revolutions_csv {
         let allan = crate::allan::revolutions::csv(results);
         file("allan.csv", &mut |w| w.write_all(allan.as_bytes()))?;
     }
-    let json = summary_json(&results.summary)?;
+    let json = summary_json_with(&results.summary, Some(&outputs))?;
     file("summary.json", &mut |w| w.write_all(&json))?;
     if opts.plot {
         let svg = tilt_svg(results);
@@ -140,7 +281,14 @@ pub fn write_results(results: &Results, out_dir: &Path, opts: &OutputOptions) ->
         dir.commit_atomic()?
     };
     let files = names.iter().map(|n| dir.join(n)).collect();
-    Ok(Written { dir, files })
+    Ok(Written { dir, files, notes })
+}
+
+fn format_name(format: Format) -> &'static str {
+    match format {
+        Format::Lean => "lean",
+        Format::Full => "full",
+    }
 }
 
 /// `summary.json`'s bytes: pretty JSON with a final newline.
@@ -148,10 +296,28 @@ pub fn write_results(results: &Results, out_dir: &Path, opts: &OutputOptions) ->
 /// JSON has no NaN: serde_json writes non-finite f64 as `null` (a test pins
 /// this), which is what an empty statistic's NaN mean should read as.
 pub fn summary_json(summary: &Summary) -> Result<Vec<u8>> {
-    let mut bytes = serde_json::to_vec_pretty(summary).map_err(|e| Error::Output {
+    summary_json_with(summary, None)
+}
+
+/// [`summary_json`] with `outputs` (how the files were written) added as
+/// the last key, `outputs`.
+fn summary_json_with(summary: &Summary, outputs: Option<&Outputs>) -> Result<Vec<u8>> {
+    let bad = |e: serde_json::Error| Error::Output {
         path: PathBuf::from(MARKER),
         reason: format!("cannot serialise the summary: {e}"),
-    })?;
+    };
+    let mut bytes = match outputs {
+        None => serde_json::to_vec_pretty(summary).map_err(bad)?,
+        Some(outputs) => {
+            #[derive(serde::Serialize)]
+            struct WithOutputs<'a> {
+                #[serde(flatten)]
+                summary: &'a Summary,
+                outputs: &'a Outputs,
+            }
+            serde_json::to_vec_pretty(&WithOutputs { summary, outputs }).map_err(bad)?
+        }
+    };
     bytes.push(b'\n');
     Ok(bytes)
 }
@@ -470,11 +636,18 @@ reverse = "rev<&>"
         assert_eq!(pairs.lines().count() - 1, r.pairs.len());
     }
 
+    fn full() -> OutputOptions {
+        OutputOptions {
+            full: true,
+            ..OutputOptions::default()
+        }
+    }
+
     #[test]
     fn revolutions_npy_is_a_packed_structured_array() {
         let root = tempfile::tempdir().unwrap();
         let r = results(20);
-        let w = write_results(&r, &root.path().join("o"), &OutputOptions::default()).unwrap();
+        let w = write_results(&r, &root.path().join("o"), &full()).unwrap();
         let bytes = fs::read(w.dir.join("revolutions.npy")).unwrap();
         let (header, data) = npy_parts(&bytes);
         assert!(
@@ -488,7 +661,7 @@ reverse = "rev<&>"
                 "{name} missing from {header}"
             );
         }
-        let size = table::record_size::<RevolutionRow>();
+        let size = table::record_size::<RevolutionRow>(Format::Full);
         assert_eq!(data.len(), r.rows.len() * size);
         // Field offsets are the running sum of the sizes (packed).
         let offset_of = |field: &str| -> usize {
@@ -508,7 +681,195 @@ reverse = "rev<&>"
         let pbytes = fs::read(w.dir.join("pairs.npy")).unwrap();
         let (pheader, pdata) = npy_parts(&pbytes);
         assert!(pheader.contains("('pair', '<u4')") && pheader.contains("('valid', '|u1')"));
-        assert_eq!(pdata.len(), r.pairs.len() * table::record_size::<PairRow>());
+        assert_eq!(
+            pdata.len(),
+            r.pairs.len() * table::record_size::<PairRow>(Format::Full)
+        );
+        let json = fs::read_to_string(w.dir.join("summary.json")).unwrap();
+        let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+        assert_eq!(v["outputs"]["revolutions_npy"], "full");
+        assert_eq!(v["outputs"]["pairs_npy"], "full");
+    }
+
+    /// The lean record's fields: (offset, kind) by name.
+    fn lean_field<R: table::Record>(name: &str) -> (usize, table::Kind) {
+        let cols = R::LEAN_COLUMNS;
+        let at = cols.iter().position(|(n, _)| *n == name).unwrap();
+        (cols[..at].iter().map(|(_, k)| k.size()).sum(), cols[at].1)
+    }
+
+    /// The value of lean field `name` of record `rec`, widened to f64.
+    fn lean_value<R: table::Record>(rec: &[u8], name: &str) -> f64 {
+        let (o, kind) = lean_field::<R>(name);
+        let b = |n: usize| &rec[o..o + n];
+        match kind {
+            table::Kind::U16 => f64::from(u16::from_le_bytes(b(2).try_into().unwrap())),
+            table::Kind::I32 => f64::from(i32::from_le_bytes(b(4).try_into().unwrap())),
+            table::Kind::F32 => f64::from(f32::from_le_bytes(b(4).try_into().unwrap())),
+            table::Kind::F64 => f64::from_le_bytes(b(8).try_into().unwrap()),
+            table::Kind::Bits => f64::from(rec[o]),
+            k => panic!("no {k:?} in a lean row"),
+        }
+    }
+
+    /// Checks a lean value against the full one: f64 columns and integers
+    /// exact, f32 columns within half an f32 ulp (relative 2⁻²⁴), NaN as NaN.
+    fn assert_lean_value(kind: table::Kind, lean: f64, full: f64, what: &str) {
+        if full.is_nan() {
+            assert!(lean.is_nan(), "{what}: {lean} for NaN");
+        } else if kind == table::Kind::F32 {
+            let bound = full.abs() * 2f64.powi(-24);
+            assert!((lean - full).abs() <= bound, "{what}: {lean} vs {full}");
+        } else {
+            assert_eq!(lean, full, "{what}");
+        }
+    }
+
+    #[test]
+    fn lean_npy_holds_the_rows_within_the_stated_bounds() {
+        let root = tempfile::tempdir().unwrap();
+        let r = results(40);
+        let w = write_results(&r, &root.path().join("o"), &OutputOptions::default()).unwrap();
+        assert!(w.notes.is_empty(), "{:?}", w.notes);
+        let bytes = fs::read(w.dir.join("revolutions.npy")).unwrap();
+        let (header, data) = npy_parts(&bytes);
+        assert!(header.contains(&table::npy_descr::<RevolutionRow>(Format::Lean)));
+        let size = table::record_size::<RevolutionRow>(Format::Lean);
+        assert_eq!(data.len(), r.rows.len() * size);
+        let full_value = |row: &RevolutionRow, name: &str| -> f64 {
+            serde_json::to_value(row).unwrap()[name]
+                .as_f64()
+                .unwrap_or(f64::NAN)
+        };
+        for (k, row) in r.rows.iter().enumerate() {
+            let rec = &data[k * size..(k + 1) * size];
+            for (name, kind) in <RevolutionRow as table::Record>::LEAN_COLUMNS {
+                if *name == "flags" {
+                    continue;
+                }
+                let full = match *name {
+                    "gyro" => f64::from(row.gyro),
+                    "revolution" => row.revolution as f64,
+                    _ => full_value(row, name),
+                };
+                let lean = lean_value::<RevolutionRow>(rec, name);
+                assert_lean_value(*kind, lean, full, &format!("row {k} {name}"));
+            }
+            // Bit i of `flags` is LEAN_FLAGS[i].
+            let flags = rec[lean_field::<RevolutionRow>("flags").0];
+            let want = [
+                row.complete,
+                row.valid,
+                row.timing_ok,
+                row.earth_corrected,
+                row.attitude_bridged,
+            ];
+            for (bit, (name, want)) in <RevolutionRow as table::Record>::LEAN_FLAGS
+                .iter()
+                .zip(want)
+                .enumerate()
+            {
+                assert_eq!(flags >> bit & 1 == 1, want, "row {k} {name}");
+            }
+            assert_eq!(flags >> 5, 0, "unused bits are 0");
+        }
+        // Both kinds of partial and invalid rows were checked.
+        assert!(r.rows.iter().any(|x| !x.complete) && r.rows.iter().any(|x| !x.valid));
+
+        let pbytes = fs::read(w.dir.join("pairs.npy")).unwrap();
+        let (_, pdata) = npy_parts(&pbytes);
+        let psize = table::record_size::<PairRow>(Format::Lean);
+        assert_eq!(pdata.len(), r.pairs.len() * psize);
+        for (k, p) in r.pairs.iter().enumerate() {
+            let rec = &pdata[k * psize..(k + 1) * psize];
+            let json = serde_json::to_value(p).unwrap();
+            for (name, kind) in <PairRow as table::Record>::LEAN_COLUMNS {
+                if *name == "flags" {
+                    assert_eq!(
+                        rec[lean_field::<PairRow>("flags").0],
+                        u8::from(p.valid) | u8::from(p.attitude_bridged) << 1
+                    );
+                    continue;
+                }
+                let full = json[name].as_f64().unwrap_or(f64::NAN);
+                let lean = lean_value::<PairRow>(rec, name);
+                assert_lean_value(*kind, lean, full, &format!("pair row {k} {name}"));
+            }
+        }
+        let json = fs::read_to_string(w.dir.join("summary.json")).unwrap();
+        let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+        assert_eq!(v["outputs"]["revolutions_npy"], "lean");
+        assert_eq!(v["outputs"]["revolutions_csv"], "written");
+        assert_eq!(v["outputs"]["revolutions_flags"][1], "valid");
+        assert_eq!(v["outputs"]["pairs_flags"][0], "valid");
+        assert_eq!(v["gyros"][0]["name"], "fwd", "the summary is still flat");
+    }
+
+    #[test]
+    fn a_row_beyond_the_lean_bounds_gets_the_full_row() {
+        let root = tempfile::tempdir().unwrap();
+        let mut r = results(10);
+        // 0.5 rotations/s: 10⁴ µrad of tilt is 6480 °/h.
+        r.rows[3].rate_offset_deg_h = 7000.0;
+        let w = write_results(&r, &root.path().join("o"), &OutputOptions::default()).unwrap();
+        let bytes = fs::read(w.dir.join("revolutions.npy")).unwrap();
+        let (header, data) = npy_parts(&bytes);
+        assert!(header.contains("('gyro', '<u4')"), "{header}");
+        assert_eq!(
+            data.len(),
+            r.rows.len() * table::record_size::<RevolutionRow>(Format::Full)
+        );
+        assert_eq!(w.notes.len(), 1, "{:?}", w.notes);
+        assert!(w.notes[0].starts_with("revolutions.npy: the full f64 row, since row 3"));
+        // Just inside the bound: lean.
+        r.rows[3].rate_offset_deg_h = 6000.0;
+        let w = write_results(&r, &root.path().join("o"), &OutputOptions::default()).unwrap();
+        assert!(w.notes.is_empty());
+        let bytes = fs::read(w.dir.join("revolutions.npy")).unwrap();
+        assert!(npy_parts(&bytes).0.contains("('gyro', '<u2')"));
+    }
+
+    #[test]
+    fn csvs_beyond_the_row_limit_are_skipped_and_said_so() {
+        let root = tempfile::tempdir().unwrap();
+        let r = results(10);
+        // 24 revolution rows, 10 pair rows: a limit between the two.
+        let opts = OutputOptions {
+            csv_row_limit: 12,
+            ..OutputOptions::default()
+        };
+        let w = write_results(&r, &root.path().join("o"), &opts).unwrap();
+        assert!(!w.dir.join("revolutions.csv").exists());
+        assert!(w.dir.join("pairs.csv").exists() && w.dir.join("allan.csv").exists());
+        assert_eq!(
+            w.notes,
+            [
+                "revolutions.csv not written: 24 rows > 12 (the .npy holds the same rows; --csv writes it)"
+            ]
+        );
+        let json = fs::read_to_string(w.dir.join("summary.json")).unwrap();
+        let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+        assert_eq!(v["outputs"]["revolutions_csv"], "skipped");
+        assert_eq!(v["outputs"]["pairs_csv"], "written");
+        assert_eq!(v["outputs"]["csv_row_limit"], 12);
+        // --csv forces both, whatever the limit.
+        let forced = OutputOptions {
+            csv_always: true,
+            csv_row_limit: 0,
+            ..opts
+        };
+        let w = write_results(&r, &root.path().join("o"), &forced).unwrap();
+        assert!(w.notes.is_empty());
+        let text = fs::read_to_string(w.dir.join("revolutions.csv")).unwrap();
+        assert_eq!(text.lines().count(), 1 + r.rows.len());
+        assert!(w.dir.join("pairs.csv").exists());
+        // At the limit exactly: written.
+        let at = OutputOptions {
+            csv_row_limit: 24,
+            ..opts
+        };
+        let w = write_results(&r, &root.path().join("o"), &at).unwrap();
+        assert!(w.dir.join("revolutions.csv").exists() && w.notes.is_empty());
     }
 
     #[test]
@@ -523,7 +884,7 @@ reverse = "rev<&>"
         }
         let root = tempfile::tempdir().unwrap();
         let r = results(20);
-        let w = write_results(&r, &root.path().join("o"), &OutputOptions::default()).unwrap();
+        let w = write_results(&r, &root.path().join("o"), &full()).unwrap();
         let script = "import sys, numpy as np\n\
             a = np.load(sys.argv[1]); p = np.load(sys.argv[2])\n\
             print(a.shape[0], repr(float(a['tilt_z_urad'][5])), int(a['valid'].sum()), a.dtype.itemsize, p.shape[0], repr(float(p['omega_z_deg_h'][0])))";
@@ -548,10 +909,44 @@ reverse = "rev<&>"
         );
         assert_eq!(
             f[3].parse::<usize>().unwrap(),
-            table::record_size::<RevolutionRow>()
+            table::record_size::<RevolutionRow>(Format::Full)
         );
         assert_eq!(f[4].parse::<usize>().unwrap(), r.pairs.len());
         assert_eq!(f[5].parse::<f64>().unwrap(), 8.8);
+
+        // The lean file: the README's one-liners (a field, a flag unpacked).
+        let w = write_results(&r, &root.path().join("o"), &OutputOptions::default()).unwrap();
+        let script = "import sys, numpy as np\n\
+            a = np.load(sys.argv[1])\n\
+            valid = (a['flags'] & 2) != 0\n\
+            bits = np.unpackbits(a['flags'][:, None], axis=1, bitorder='little')\n\
+            assert (bits[:, 1] == valid).all()\n\
+            print(a.shape[0], repr(float(a['frame_rate_z_deg_h'][5])), int(valid.sum()), a.dtype.itemsize)";
+        let out = Command::new("python3")
+            .args(["-c", script])
+            .arg(w.dir.join("revolutions.npy"))
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let text = String::from_utf8(out.stdout).unwrap();
+        let f: Vec<&str> = text.split_whitespace().collect();
+        assert_eq!(f[0].parse::<usize>().unwrap(), r.rows.len());
+        assert_eq!(
+            f[1].parse::<f64>().unwrap(),
+            f64::from(r.rows[5].frame_rate_z_deg_h as f32)
+        );
+        assert_eq!(
+            f[2].parse::<usize>().unwrap(),
+            r.rows.iter().filter(|x| x.valid).count()
+        );
+        assert_eq!(
+            f[3].parse::<usize>().unwrap(),
+            table::record_size::<RevolutionRow>(Format::Lean)
+        );
     }
 
     #[test]
@@ -583,9 +978,18 @@ reverse = "rev<&>"
         assert!(!svg.contains("NaN") && !svg.contains("inf"));
         assert!(svg.contains("rev&lt;&amp;&gt;") && !svg.contains("rev<&>"));
         assert!(svg.contains("pair fwd/rev&lt;&amp;&gt;"));
-        assert!(svg.contains("stroke-dasharray"));
+        // One row per rotation rate (+0.5, −0.5) and one for the pair.
+        assert!(svg.contains("1 gyro(s) at +0.5 rotations/s"));
+        assert!(svg.contains("1 gyro(s) at -0.5 rotations/s"));
+        assert_eq!(svg.matches("<g>").count(), 3);
         assert!(svg.contains("µrad") && svg.contains("°/h") && svg.contains("time (s)"));
-        assert_eq!(svg.matches("<g>").count(), svg.matches("</g>").count() - 1);
+        assert!(svg.contains("ωz (°/h)") && svg.contains("rate offset (°/h)"));
+        assert_eq!(svg.matches("<g>").count(), svg.matches("</g>").count());
+        // A band and a mean line per series run.
+        assert_eq!(
+            svg.matches("<polygon").count(),
+            svg.matches("<polyline").count()
+        );
     }
 
     #[test]
@@ -597,7 +1001,8 @@ reverse = "rev<&>"
         r.pairs.clear();
         let svg = tilt_svg(&r);
         assert!(!svg.contains("NaN") && !svg.contains("inf"), "{svg}");
-        assert!(svg.contains("no complete, valid revolutions"));
+        assert!(svg.contains("no valid revolutions"));
+        assert!(!svg.contains("<polygon"));
         r.rows.clear();
         assert!(!tilt_svg(&r).contains("NaN"));
         // A single plotted point still gives finite coordinates.
@@ -614,16 +1019,44 @@ reverse = "rev<&>"
             .flat_map(|g| (0..n).map(move |k| rev_row(g, k, n)))
             .collect();
         r.pairs = (0..n).map(pair_row).collect();
+        // 10⁶ revolutions and 5·10⁵ pair rows: under the 200 kB bound.
         let svg = tilt_svg(&r);
-        assert!(svg.len() < 2_000_000, "{} bytes", svg.len());
-        // Many gyros share the point budget.
+        assert!(svg.len() < 200_000, "{} bytes", svg.len());
+        assert!(!svg.contains("NaN"));
+        // Many gyros at two rates, many pairs: still bounded (one band per
+        // rate, at most MAX_ROWS rows, the rest named).
         let mut wide = results(4);
+        let mut manifest = String::from(MANIFEST.split("[[gyro]]").next().unwrap());
+        for g in 0..200 {
+            let rate = if g % 2 == 0 { 0.5 } else { -0.5 };
+            manifest.push_str(&format!(
+                "[[gyro]]\nname = \"g{g}\"\nrotation_hz = {rate}\n"
+            ));
+        }
+        for p in 0..50 {
+            manifest.push_str(&format!(
+                "[[pair]]\nforward = \"g{}\"\nreverse = \"g{}\"\n",
+                2 * p,
+                2 * p + 1
+            ));
+        }
+        wide.summary.manifest = Manifest::parse(Path::new("m.toml"), &manifest).unwrap();
         wide.gyro_names = (0..200).map(|g| format!("g{g}")).collect();
         wide.rows = (0..200)
             .flat_map(|g| (0..5000).map(move |k| rev_row(g, k, 5000)))
             .collect();
+        wide.pairs = (0..50)
+            .flat_map(|p| {
+                (0..5000).map(move |k| PairRow {
+                    pair: p,
+                    ..pair_row(k)
+                })
+            })
+            .collect();
         let svg = tilt_svg(&wide);
-        assert!(svg.len() < 2_000_000, "{} bytes", svg.len());
+        assert!(svg.len() < 200_000, "{} bytes", svg.len());
+        assert!(svg.contains("100 gyro(s) at +0.5 rotations/s") && svg.contains("all 100 gyros"));
+        assert!(svg.contains("40 more rotation rate(s) or pair(s) not drawn"));
         assert!(!svg.contains("NaN"));
     }
 
@@ -637,11 +1070,13 @@ reverse = "rev<&>"
                 revolutions_csv: false,
                 plot: false,
                 durable,
+                ..OutputOptions::default()
             };
             let w = write_results(&results(5), &root.path().join("o"), &opts).unwrap();
             assert!(!w.dir.join("revolutions.csv").exists() && !w.dir.join("tilt.svg").exists());
-            assert!(w.dir.join("revolutions.npy").exists() && w.dir.join("pairs.csv").exists());
-            assert_eq!(w.files.len(), 4);
+            assert!(!w.dir.join("pairs.csv").exists() && !w.dir.join("allan.csv").exists());
+            assert!(w.dir.join("revolutions.npy").exists() && w.dir.join("pairs.npy").exists());
+            assert_eq!(w.files.len(), 3);
             contents.push(fs::read(w.dir.join("revolutions.npy")).unwrap());
         }
         assert_eq!(contents[0], contents[1]);

@@ -1,161 +1,171 @@
 //! `tilt.svg`: the plot a person looks at first.
 //!
-//! Hand-written SVG, no plotting crate: three line plots with shared time
-//! axis, a legend and 1-2-5 ticks fit in a few hundred dependency-free lines,
-//! which beats the build weight of plotters (and its font stack) for this.
+//! Hand-written SVG, no plotting crate: a grid of small panels with a
+//! shared time axis, 1-2-5 ticks and legends fits in a few hundred
+//! dependency-free lines, which beats the build weight of plotters (and its
+//! font stack) for this.
 //!
-//! Three stacked panels share the time axis: θz, θx and the rate offset of
-//! each gyro's complete, valid revolutions over `mid_s`, plus each pair's θz
-//! and θx (valid rows, dashed). Long series are decimated per horizontal bin
-//! keeping each bin's minimum and maximum in the order they occurred, so the
-//! envelope of a multi-million-row run survives in a file of well under 2 MB.
+//! One row of panels per rotation rate (its gyros together) and one per pair;
+//! the columns are θz, θx and the rate offset (a pair: θz, θx and ωz) of the
+//! complete, valid revolutions over time. Each series is cut into at most
+//! one bucket per horizontal pixel of its panel (fewer when many series
+//! share the [`POINT_BUDGET`]) and drawn as the band from each bucket's
+//! minimum to its maximum with the line of its means: every revolution lies
+//! inside the band (a test checks the buckets against a direct computation),
+//! and the file stays under 200 kB whatever the row count. A rate with up to
+//! [`MAX_LINES`] gyros draws one band and mean per gyro; with more, one band
+//! over all its gyros and the mean of all. At most [`MAX_ROWS`] rows are
+//! drawn; the others are named under the grid.
 
 use std::fmt::Write as _;
+use std::ops::Range;
 
 use crate::process::Results;
+use crate::solve::RevolutionRow;
 
 /// Tableau's ten colours, cycled over the gyros.
 pub(crate) const PALETTE: [&str; 10] = [
     "#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f",
     "#bcbd22", "#17becf",
 ];
-/// Near-black shades and dash patterns, cycled over the pairs.
-const PAIR_STYLES: [(&str, &str); 4] = [
-    ("#111111", "6 3"),
-    ("#444444", "2 2"),
-    ("#222222", "8 3 2 3"),
-    ("#555555", "4 4"),
-];
 
 const WIDTH: f64 = 1200.0;
-const LEFT: f64 = 90.0;
-const PLOT_W: f64 = 820.0;
-const LEGEND_X: f64 = LEFT + PLOT_W + 30.0;
-const TOP: f64 = 84.0;
-const PANEL_H: f64 = 220.0;
-const PANEL_GAP: f64 = 36.0;
+const LEFT: f64 = 80.0;
+const COLUMNS: usize = 3;
+const COLUMN_GAP: f64 = 70.0;
+const PANEL_W: f64 = (WIDTH - LEFT - 30.0 - (COLUMNS as f64 - 1.0) * COLUMN_GAP) / COLUMNS as f64;
+const TOP: f64 = 70.0;
+const PANEL_H: f64 = 150.0;
+/// Space above each row for its title and legend.
+const ROW_HEAD: f64 = 40.0;
+const ROW_GAP: f64 = 36.0;
 const BOTTOM: f64 = 60.0;
-const LEGEND_ROW: f64 = 18.0;
-/// Points across all series; bounds the file size whatever the row count.
-const POINT_BUDGET: usize = 100_000;
+/// Bucket-points (three each: low, high, mean) across all series; with
+/// about 11 bytes per point, ~100 kB of SVG at most (plus ~2 kB of frame
+/// and ticks per panel).
+const POINT_BUDGET: usize = 9_000;
+/// A rate with more gyros than this draws one band and mean over all of them.
+const MAX_LINES: usize = 4;
+/// Rows of panels drawn at most.
+const MAX_ROWS: usize = 12;
 /// Legend names longer than this are shortened.
-const LEGEND_CHARS: usize = 28;
+const LEGEND_CHARS: usize = 24;
 
-/// One panel's quantity.
-struct Panel {
-    title: &'static str,
-    axis: &'static str,
+/// The index of the bucket of `x` among `n` equal buckets over `x_range`
+/// (the ends included, in the first and last).
+fn bucket_of(x_range: (f64, f64), n: usize, x: f64) -> usize {
+    let at = ((x - x_range.0) / (x_range.1 - x_range.0) * n as f64).floor();
+    (at.max(0.0) as usize).min(n - 1)
 }
 
-const PANELS: [Panel; 3] = [
-    Panel {
-        title: "Tilt θz (least squares)",
-        axis: "θz (µrad)",
-    },
-    Panel {
-        title: "Tilt θx (least squares)",
-        axis: "θx (µrad)",
-    },
-    Panel {
-        title: "Rate offset",
-        axis: "rate offset (°/h)",
-    },
-];
-
-/// A decimated series: polyline segments of (x, y) in data units.
-struct Series {
-    stroke: &'static str,
-    dash: Option<&'static str>,
-    segments: Vec<Vec<(f64, f64)>>,
+/// One bucket's points: their minimum, maximum, sum and count.
+#[derive(Clone, Copy, Debug)]
+struct Cell {
+    lo: f64,
+    hi: f64,
+    sum: f64,
+    count: usize,
 }
 
-/// A point with its arrival order: (seq, x, y).
-type Ordered = (u64, f64, f64);
+impl Cell {
+    const EMPTY: Cell = Cell {
+        lo: f64::INFINITY,
+        hi: f64::NEG_INFINITY,
+        sum: 0.0,
+        count: 0,
+    };
 
-/// Min/max decimation into equal-width bins of x, with gaps kept as breaks.
-struct Binner {
-    x0: f64,
-    bins_per_unit: f64,
-    bins: usize,
-    /// The open bin: its index and its (seq, x, y) minimum and maximum.
-    open: Option<(usize, Ordered, Ordered)>,
-    last_bin: Option<usize>,
-    seq: u64,
-    gap: bool,
-    segments: Vec<Vec<(f64, f64)>>,
+    fn mean(&self) -> f64 {
+        self.sum / self.count as f64
+    }
 }
 
-impl Binner {
-    fn new(x_range: (f64, f64), bins: usize) -> Binner {
-        Binner {
-            x0: x_range.0,
-            bins_per_unit: bins as f64 / (x_range.1 - x_range.0),
-            bins,
-            open: None,
-            last_bin: None,
-            seq: 0,
-            gap: false,
-            segments: Vec::new(),
+/// A series cut into equal buckets of x: each bucket's min, max and mean.
+struct Buckets {
+    x_range: (f64, f64),
+    cells: Vec<Cell>,
+}
+
+impl Buckets {
+    fn new(x_range: (f64, f64), n: usize) -> Buckets {
+        Buckets {
+            x_range,
+            cells: vec![Cell::EMPTY; n.max(1)],
         }
     }
 
-    /// Adds a finite point.
+    /// Adds a point; a non-finite one is not plotted.
     fn push(&mut self, x: f64, y: f64) {
-        let bin =
-            (((x - self.x0) * self.bins_per_unit).floor().max(0.0) as usize).min(self.bins - 1);
-        self.seq += 1;
-        let p = (self.seq, x, y);
-        match &mut self.open {
-            Some((b, lo, hi)) if *b == bin => {
-                if y < lo.2 {
-                    *lo = p;
+        if !(x.is_finite() && y.is_finite()) {
+            return;
+        }
+        let k = bucket_of(self.x_range, self.cells.len(), x);
+        let c = &mut self.cells[k];
+        c.lo = c.lo.min(y);
+        c.hi = c.hi.max(y);
+        c.sum += y;
+        c.count += 1;
+    }
+
+    /// The runs of consecutive non-empty buckets (an empty one breaks the band).
+    fn runs(&self) -> Vec<Range<usize>> {
+        let mut runs = Vec::new();
+        let mut start = None;
+        for (k, c) in self.cells.iter().enumerate() {
+            match (c.count > 0, start) {
+                (true, None) => start = Some(k),
+                (false, Some(s)) => {
+                    runs.push(s..k);
+                    start = None;
                 }
-                if y > hi.2 {
-                    *hi = p;
-                }
-            }
-            _ => {
-                self.flush();
-                // A skipped row breaks the line only if it left an empty bin:
-                // otherwise alternating invalid rows would shred the series.
-                let broken = self.gap && self.last_bin.is_some_and(|l| bin > l + 1);
-                if broken || self.segments.is_empty() {
-                    self.segments.push(Vec::new());
-                }
-                self.gap = false;
-                self.open = Some((bin, p, p));
+                _ => {}
             }
         }
-    }
-
-    /// Notes a row that is not plotted.
-    fn skip(&mut self) {
-        self.gap = true;
-    }
-
-    fn flush(&mut self) {
-        if let Some((bin, lo, hi)) = self.open.take() {
-            let seg = self
-                .segments
-                .last_mut()
-                .expect("a segment is opened before a bin");
-            let (a, b) = if lo.0 <= hi.0 { (lo, hi) } else { (hi, lo) };
-            seg.push((a.1, a.2));
-            if b.0 != a.0 {
-                seg.push((b.1, b.2));
-            }
-            self.last_bin = Some(bin);
+        if let Some(s) = start {
+            runs.push(s..self.cells.len());
         }
+        runs
     }
 
-    fn finish(mut self) -> Vec<Vec<(f64, f64)>> {
-        self.flush();
-        self.segments
+    /// The x of bucket `k`'s centre.
+    fn centre(&self, k: usize) -> f64 {
+        let w = (self.x_range.1 - self.x_range.0) / self.cells.len() as f64;
+        self.x_range.0 + (k as f64 + 0.5) * w
+    }
+
+    /// The lowest and highest y, if any point was added.
+    fn y_range(&self) -> Option<(f64, f64)> {
+        self.cells
+            .iter()
+            .filter(|c| c.count > 0)
+            .fold(None, |acc, c| Some(extend(Some(extend(acc, c.lo)), c.hi)))
     }
 }
+
+/// One series of a panel: a band and a mean line in one colour.
+struct Series {
+    colour: &'static str,
+    buckets: Buckets,
+}
+
+/// A row of panels: the gyros of one rotation rate, or one pair.
+struct Row {
+    title: String,
+    /// Legend entries: colour and label.
+    legend: Vec<(&'static str, String)>,
+    /// Axis titles of the three panels.
+    axes: [&'static str; COLUMNS],
+    /// The series of each panel.
+    panels: [Vec<Series>; COLUMNS],
+}
+
+const GYRO_AXES: [&str; COLUMNS] = ["θz (µrad)", "θx (µrad)", "rate offset (°/h)"];
+const PAIR_AXES: [&str; COLUMNS] = ["θz (µrad)", "θx (µrad)", "ωz (°/h)"];
 
 /// The SVG text of `tilt.svg` for `results`.
 pub fn tilt_svg(results: &Results) -> String {
+    let plotted = |r: &&RevolutionRow| r.complete && r.valid && r.mid_s.is_finite();
+    let manifest = &results.summary.manifest;
     let gyro_count = results.gyro_names.len().max(
         results
             .rows
@@ -164,7 +174,17 @@ pub fn tilt_svg(results: &Results) -> String {
             .max()
             .unwrap_or(0),
     );
-    let pair_count = results.summary.manifest.pair.len().max(
+    let rate_of = |g: usize| manifest.gyro.get(g).map(|m| m.rotation_hz);
+    // The rotation rates, in first-seen order, with their gyros.
+    let mut rates: Vec<(Option<f64>, Vec<usize>)> = Vec::new();
+    for g in 0..gyro_count {
+        let rate = rate_of(g);
+        match rates.iter_mut().find(|(r, _)| *r == rate) {
+            Some((_, gyros)) => gyros.push(g),
+            None => rates.push((rate, vec![g])),
+        }
+    }
+    let pair_count = manifest.pair.len().max(
         results
             .pairs
             .iter()
@@ -172,7 +192,9 @@ pub fn tilt_svg(results: &Results) -> String {
             .max()
             .unwrap_or(0),
     );
-    let plotted = |r: &&crate::solve::RevolutionRow| r.complete && r.valid && r.mid_s.is_finite();
+    let total_rows = rates.len() + pair_count;
+    let drawn_rates = rates.len().min(MAX_ROWS);
+    let drawn_pairs = pair_count.min(MAX_ROWS - drawn_rates);
 
     // The shared time axis, over everything that will be drawn.
     let times = results.rows.iter().filter(plotted).map(|r| r.mid_s).chain(
@@ -185,94 +207,127 @@ pub fn tilt_svg(results: &Results) -> String {
     let x_range = padded_range(times.fold(None, |acc, x| Some(extend(acc, x))));
     let (time_div, time_unit) = time_unit(x_range.1 - x_range.0);
 
-    let series_count = 3 * gyro_count + 2 * pair_count;
-    let bins = (POINT_BUDGET / (2 * series_count.max(1))).clamp(50, PLOT_W as usize);
-    let mut gyro_bins: Vec<[Binner; 3]> = (0..gyro_count)
-        .map(|_| std::array::from_fn(|_| Binner::new(x_range, bins)))
-        .collect();
-    for r in &results.rows {
-        let Some(binners) = gyro_bins.get_mut(r.gyro as usize) else {
-            continue;
-        };
-        let ok = plotted(&r);
-        for (b, y) in binners
-            .iter_mut()
-            .zip([r.tilt_z_urad, r.tilt_x_urad, r.rate_offset_deg_h])
-        {
-            if ok && y.is_finite() {
-                b.push(r.mid_s, y);
-            } else {
-                b.skip();
-            }
+    // Buckets per series: one per pixel, fewer when many series share the budget.
+    let series_per_rate = |gyros: &[usize]| {
+        if gyros.len() <= MAX_LINES {
+            gyros.len()
+        } else {
+            1
         }
-    }
-    let mut pair_bins: Vec<[Binner; 2]> = (0..pair_count)
-        .map(|_| std::array::from_fn(|_| Binner::new(x_range, bins)))
-        .collect();
-    for p in &results.pairs {
-        let Some(binners) = pair_bins.get_mut(p.pair as usize) else {
-            continue;
-        };
-        for (b, y) in binners.iter_mut().zip([p.tilt_z_urad, p.tilt_x_urad]) {
-            if p.valid && p.time_s.is_finite() && y.is_finite() {
-                b.push(p.time_s, y);
-            } else {
-                b.skip();
-            }
-        }
-    }
-
-    let gyro_label = |g: usize| {
-        results
-            .gyro_names
-            .get(g)
-            .cloned()
-            .unwrap_or_else(|| format!("gyro {g}"))
     };
-    let pair_label = |p: usize| {
-        results.summary.manifest.pair.get(p).map_or_else(
+    let series_count: usize = COLUMNS
+        * (rates[..drawn_rates]
+            .iter()
+            .map(|(_, g)| series_per_rate(g))
+            .sum::<usize>()
+            + drawn_pairs);
+    let buckets = (POINT_BUDGET / (3 * series_count.max(1))).clamp(20, PANEL_W as usize);
+
+    let mut rows: Vec<Row> = Vec::new();
+    // Which series of its rate row each gyro feeds (None: not drawn).
+    let mut gyro_slot: Vec<Option<(usize, usize)>> = vec![None; gyro_count];
+    for (rate, gyros) in &rates[..drawn_rates] {
+        let one_each = gyros.len() <= MAX_LINES;
+        let colours: Vec<&'static str> = if one_each {
+            gyros.iter().map(|&g| PALETTE[g % PALETTE.len()]).collect()
+        } else {
+            vec!["#333333"]
+        };
+        let legend = if one_each {
+            gyros
+                .iter()
+                .map(|&g| {
+                    let name = results
+                        .gyro_names
+                        .get(g)
+                        .cloned()
+                        .unwrap_or_else(|| format!("gyro {g}"));
+                    (PALETTE[g % PALETTE.len()], shorten(&name, LEGEND_CHARS))
+                })
+                .collect()
+        } else {
+            vec![("#333333", format!("all {} gyros", gyros.len()))]
+        };
+        for (k, &g) in gyros.iter().enumerate() {
+            gyro_slot[g] = Some((rows.len(), if one_each { k } else { 0 }));
+        }
+        let panels = std::array::from_fn(|_| {
+            colours
+                .iter()
+                .map(|&colour| Series {
+                    colour,
+                    buckets: Buckets::new(x_range, buckets),
+                })
+                .collect()
+        });
+        let title = match rate {
+            Some(r) => format!("{} gyro(s) at {r:+} rotations/s", gyros.len()),
+            None => format!("{} gyro(s) not in the manifest", gyros.len()),
+        };
+        rows.push(Row {
+            title,
+            legend,
+            axes: GYRO_AXES,
+            panels,
+        });
+    }
+    for r in &results.rows {
+        let Some(Some((row, slot))) = gyro_slot.get(r.gyro as usize) else {
+            continue;
+        };
+        if !plotted(&r) {
+            continue;
+        }
+        for (panel, y) in
+            rows[*row]
+                .panels
+                .iter_mut()
+                .zip([r.tilt_z_urad, r.tilt_x_urad, r.rate_offset_deg_h])
+        {
+            panel[*slot].buckets.push(r.mid_s, y);
+        }
+    }
+    let first_pair_row = rows.len();
+    for p in 0..drawn_pairs {
+        let name = manifest.pair.get(p).map_or_else(
             || format!("pair {p}"),
             |e| format!("pair {}/{}", e.forward, e.reverse),
-        )
-    };
-    let mut panels: Vec<Vec<Series>> = vec![Vec::new(), Vec::new(), Vec::new()];
-    for (g, binners) in gyro_bins.into_iter().enumerate() {
-        for (panel, b) in binners.into_iter().enumerate() {
-            panels[panel].push(Series {
-                stroke: PALETTE[g % PALETTE.len()],
-                dash: None,
-                segments: b.finish(),
-            });
+        );
+        rows.push(Row {
+            title: shorten(&name, 60),
+            legend: vec![("#111111", "valid revolutions".into())],
+            axes: PAIR_AXES,
+            panels: std::array::from_fn(|_| {
+                vec![Series {
+                    colour: "#111111",
+                    buckets: Buckets::new(x_range, buckets),
+                }]
+            }),
+        });
+    }
+    for p in &results.pairs {
+        let Some(row) = rows.get_mut(first_pair_row + p.pair as usize) else {
+            continue;
+        };
+        if (p.pair as usize) >= drawn_pairs || !p.valid {
+            continue;
+        }
+        for (panel, y) in row
+            .panels
+            .iter_mut()
+            .zip([p.tilt_z_urad, p.tilt_x_urad, p.omega_z_deg_h])
+        {
+            panel[0].buckets.push(p.time_s, y);
         }
     }
-    for (p, binners) in pair_bins.into_iter().enumerate() {
-        let (stroke, dash) = PAIR_STYLES[p % PAIR_STYLES.len()];
-        for (panel, b) in binners.into_iter().enumerate() {
-            panels[panel].push(Series {
-                stroke,
-                dash: Some(dash),
-                segments: b.finish(),
-            });
-        }
-    }
 
-    // The legend lists every gyro, then every pair.
-    let legend: Vec<(String, &str, Option<&str>)> = (0..gyro_count)
-        .map(|g| (gyro_label(g), PALETTE[g % PALETTE.len()], None))
-        .chain((0..pair_count).map(|p| {
-            let (stroke, dash) = PAIR_STYLES[p % PAIR_STYLES.len()];
-            (pair_label(p), stroke, Some(dash))
-        }))
-        .collect();
-
-    let panels_bottom = TOP + 3.0 * PANEL_H + 2.0 * PANEL_GAP;
-    let legend_bottom = TOP + 20.0 + LEGEND_ROW * legend.len() as f64;
-    let height = (panels_bottom + BOTTOM).max(legend_bottom + 20.0).ceil();
-
+    let row_h = ROW_HEAD + PANEL_H + ROW_GAP;
+    let grid_bottom = TOP + rows.len().max(1) as f64 * row_h;
+    let height = (grid_bottom + BOTTOM).ceil();
     let mut svg = String::with_capacity(64 * 1024);
     let _ = writeln!(
         svg,
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{WIDTH}" height="{height}" viewBox="0 0 {WIDTH} {height}" font-family="sans-serif" font-size="12">"#
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{WIDTH}" height="{height}" viewBox="0 0 {WIDTH} {height}" font-family="sans-serif" font-size="11">"#
     );
     let _ = writeln!(svg, r#"<rect width="100%" height="100%" fill="white"/>"#);
     let source = results
@@ -283,7 +338,7 @@ pub fn tilt_svg(results: &Results) -> String {
         .unwrap_or_default();
     let _ = writeln!(
         svg,
-        r#"<text x="{LEFT}" y="28" font-size="18" font-weight="bold">spinoff: tilt per revolution{}</text>"#,
+        r#"<text x="{LEFT}" y="26" font-size="17" font-weight="bold">spinoff: tilt per revolution{}</text>"#,
         if source.is_empty() {
             String::new()
         } else {
@@ -293,7 +348,7 @@ pub fn tilt_svg(results: &Results) -> String {
     let plotted_rows = results.rows.iter().filter(plotted).count();
     let _ = writeln!(
         svg,
-        r##"<text x="{LEFT}" y="48" fill="#555">{} complete, valid revolutions of {} gyro(s) · backend {} · {}</text>"##,
+        r##"<text x="{LEFT}" y="46" fill="#555">{} complete, valid revolutions of {} gyro(s) · backend {} · {} · band: min–max per {} px bucket, line: mean</text>"##,
         plotted_rows,
         gyro_count,
         xml_escape(&results.summary.backend),
@@ -301,51 +356,82 @@ pub fn tilt_svg(results: &Results) -> String {
             "Earth-corrected"
         } else {
             "not Earth-corrected"
-        }
+        },
+        (PANEL_W / buckets as f64).max(1.0).round()
     );
-
-    for (i, (panel, series)) in PANELS.iter().zip(&panels).enumerate() {
-        let top = TOP + i as f64 * (PANEL_H + PANEL_GAP);
-        let last = i + 1 == PANELS.len();
-        draw_panel(
+    if rows.is_empty() {
+        let _ = writeln!(
+            svg,
+            r##"<text x="{LEFT}" y="{:.1}" fill="#888">no complete, valid revolutions</text>"##,
+            TOP + 40.0
+        );
+    }
+    for (i, row) in rows.iter().enumerate() {
+        let top = TOP + i as f64 * row_h;
+        draw_row(
             &mut svg,
-            panel,
-            series,
+            row,
             top,
             x_range,
             (time_div, time_unit),
-            last,
+            i + 1 == rows.len(),
         );
     }
-
-    let _ = writeln!(svg, r#"<g font-size="12">"#);
-    let _ = writeln!(
-        svg,
-        r#"<text x="{LEGEND_X}" y="{}" font-weight="bold">Legend</text>"#,
-        TOP + 4.0
-    );
-    for (k, (label, stroke, dash)) in legend.iter().enumerate() {
-        let y = TOP + 22.0 + LEGEND_ROW * k as f64;
+    if total_rows > rows.len() {
         let _ = writeln!(
             svg,
-            r#"<line x1="{LEGEND_X}" y1="{y:.1}" x2="{:.1}" y2="{y:.1}" stroke="{stroke}" stroke-width="2"{}/><text x="{:.1}" y="{:.1}">{}</text>"#,
-            LEGEND_X + 24.0,
-            dash_attr(*dash),
-            LEGEND_X + 30.0,
-            y + 4.0,
-            xml_escape(&shorten(label, LEGEND_CHARS))
+            r##"<text x="{LEFT}" y="{:.1}" fill="#555">{} more rotation rate(s) or pair(s) not drawn: the .npy files and summary.json hold them</text>"##,
+            grid_bottom + 40.0,
+            total_rows - rows.len()
         );
     }
-    let _ = writeln!(svg, "</g>");
     svg.push_str("</svg>\n");
     svg
 }
 
-/// Draws one panel: frame, grid, ticks, axis titles and the series.
+/// Draws one row: its title and legend, then its three panels.
+fn draw_row(
+    svg: &mut String,
+    row: &Row,
+    top: f64,
+    x_range: (f64, f64),
+    time: (f64, &str),
+    x_labels: bool,
+) {
+    let _ = writeln!(svg, "<g>");
+    let _ = writeln!(
+        svg,
+        r#"<text x="{LEFT}" y="{:.1}" font-size="13" font-weight="bold">{}</text>"#,
+        top + 14.0,
+        xml_escape(&row.title)
+    );
+    let mut lx = LEFT + 320.0;
+    for (colour, label) in &row.legend {
+        let _ = writeln!(
+            svg,
+            r#"<rect x="{lx:.1}" y="{:.1}" width="14" height="8" fill="{colour}" fill-opacity="0.3" stroke="{colour}"/><text x="{:.1}" y="{:.1}">{}</text>"#,
+            top + 6.0,
+            lx + 18.0,
+            top + 14.0,
+            xml_escape(label)
+        );
+        lx += 30.0 + 7.0 * label.chars().count() as f64;
+    }
+    let panel_top = top + ROW_HEAD;
+    for (c, (axis, series)) in row.axes.iter().zip(&row.panels).enumerate() {
+        let left = LEFT + c as f64 * (PANEL_W + COLUMN_GAP);
+        draw_panel(svg, axis, series, left, panel_top, x_range, time, x_labels);
+    }
+    let _ = writeln!(svg, "</g>");
+}
+
+/// Draws one panel: frame, grid, ticks, axis title, bands and mean lines.
+#[allow(clippy::too_many_arguments)]
 fn draw_panel(
     svg: &mut String,
-    panel: &Panel,
+    axis: &str,
     series: &[Series],
+    left: f64,
     top: f64,
     x_range: (f64, f64),
     (time_div, time_unit): (f64, &str),
@@ -353,40 +439,32 @@ fn draw_panel(
 ) {
     let y_data = series
         .iter()
-        .flat_map(|s| s.segments.iter().flatten())
-        .fold(None, |acc, &(_, y)| Some(extend(acc, y)));
+        .filter_map(|s| s.buckets.y_range())
+        .fold(None, |acc, (lo, hi)| {
+            Some(extend(Some(extend(acc, lo)), hi))
+        });
     let has_data = y_data.is_some();
     let (y_lo, y_hi, y_step) = nice_axis(padded_range(y_data));
     let bottom = top + PANEL_H;
-    let sx = |x: f64| LEFT + (x - x_range.0) / (x_range.1 - x_range.0) * PLOT_W;
+    let sx = |x: f64| left + (x - x_range.0) / (x_range.1 - x_range.0) * PANEL_W;
     let sy = |y: f64| bottom - (y - y_lo) / (y_hi - y_lo) * PANEL_H;
-
-    let _ = writeln!(svg, r#"<g>"#);
     let _ = writeln!(
         svg,
-        r#"<text x="{LEFT}" y="{:.1}" font-weight="bold">{}</text>"#,
-        top - 8.0,
-        panel.title
+        r##"<rect x="{left:.1}" y="{top:.1}" width="{PANEL_W:.1}" height="{PANEL_H}" fill="none" stroke="#333"/>"##
     );
-    let _ = writeln!(
-        svg,
-        r##"<rect x="{LEFT}" y="{top:.1}" width="{PLOT_W}" height="{PANEL_H}" fill="none" stroke="#333"/>"##
-    );
-    // Horizontal grid and y ticks.
     for y in ticks(y_lo, y_hi, y_step) {
         let py = sy(y);
         let _ = writeln!(
             svg,
-            r##"<line x1="{LEFT}" y1="{py:.1}" x2="{:.1}" y2="{py:.1}" stroke="#ddd"/><text x="{:.1}" y="{:.1}" text-anchor="end">{}</text>"##,
-            LEFT + PLOT_W,
-            LEFT - 6.0,
+            r##"<line x1="{left:.1}" y1="{py:.1}" x2="{:.1}" y2="{py:.1}" stroke="#ddd"/><text x="{:.1}" y="{:.1}" text-anchor="end">{}</text>"##,
+            left + PANEL_W,
+            left - 5.0,
             py + 4.0,
             tick_label(y, y_step)
         );
     }
-    // Vertical grid and time ticks, in the display unit.
     let (t_lo, t_hi) = (x_range.0 / time_div, x_range.1 / time_div);
-    let t_step = nice_step(t_hi - t_lo);
+    let t_step = nice_step((t_hi - t_lo) * 5.0 / 3.0);
     for t in ticks(t_lo, t_hi, t_step) {
         let px = sx(t * time_div);
         let _ = write!(
@@ -397,7 +475,7 @@ fn draw_panel(
             let _ = write!(
                 svg,
                 r#"<text x="{px:.1}" y="{:.1}" text-anchor="middle">{}</text>"#,
-                bottom + 16.0,
+                bottom + 15.0,
                 tick_label(t, t_step)
             );
         }
@@ -407,59 +485,60 @@ fn draw_panel(
         let _ = writeln!(
             svg,
             r#"<text x="{:.1}" y="{:.1}" text-anchor="middle">time ({time_unit})</text>"#,
-            LEFT + PLOT_W / 2.0,
-            bottom + 38.0
+            left + PANEL_W / 2.0,
+            bottom + 34.0
         );
     }
-    let (ax, ay) = (LEFT - 66.0, top + PANEL_H / 2.0);
+    let (ax, ay) = (left - 52.0, top + PANEL_H / 2.0);
     let _ = writeln!(
         svg,
-        r#"<text x="{ax:.1}" y="{ay:.1}" text-anchor="middle" transform="rotate(-90 {ax:.1} {ay:.1})">{}</text>"#,
-        panel.axis
+        r#"<text x="{ax:.1}" y="{ay:.1}" text-anchor="middle" transform="rotate(-90 {ax:.1} {ay:.1})">{axis}</text>"#
     );
     if !has_data {
         let _ = writeln!(
             svg,
-            r##"<text x="{:.1}" y="{:.1}" text-anchor="middle" fill="#888">no complete, valid revolutions</text>"##,
-            LEFT + PLOT_W / 2.0,
+            r##"<text x="{:.1}" y="{:.1}" text-anchor="middle" fill="#888">no valid revolutions</text>"##,
+            left + PANEL_W / 2.0,
             top + PANEL_H / 2.0
         );
     }
     for s in series {
-        for seg in &s.segments {
-            match seg.as_slice() {
-                [] => {}
-                [(x, y)] => {
-                    let _ = writeln!(
-                        svg,
-                        r#"<circle cx="{:.1}" cy="{:.1}" r="1.5" fill="{}"/>"#,
-                        sx(*x),
-                        sy(*y),
-                        s.stroke
-                    );
-                }
-                points => {
-                    let _ = write!(
-                        svg,
-                        r#"<polyline fill="none" stroke="{}" stroke-width="1.2"{} points=""#,
-                        s.stroke,
-                        dash_attr(s.dash)
-                    );
-                    for (x, y) in points {
-                        let _ = write!(svg, "{:.1},{:.1} ", sx(*x), sy(*y));
-                    }
-                    svg.pop();
-                    svg.push_str("\"/>\n");
-                }
+        let b = &s.buckets;
+        let half = 0.5 * (x_range.1 - x_range.0) / b.cells.len() as f64;
+        for run in b.runs() {
+            // Bucket centres, or a lone bucket's two edges.
+            let xs: Vec<(usize, f64)> = if run.len() == 1 {
+                let k = run.start;
+                vec![(k, b.centre(k) - half), (k, b.centre(k) + half)]
+            } else {
+                run.map(|k| (k, b.centre(k))).collect()
+            };
+            // The band: the highs left to right, the lows back.
+            let _ = write!(
+                svg,
+                r#"<polygon fill="{}" fill-opacity="0.25" stroke="none" points=""#,
+                s.colour
+            );
+            for &(k, x) in &xs {
+                let _ = write!(svg, "{:.1},{:.1} ", sx(x), sy(b.cells[k].hi));
             }
+            for &(k, x) in xs.iter().rev() {
+                let _ = write!(svg, "{:.1},{:.1} ", sx(x), sy(b.cells[k].lo));
+            }
+            svg.pop();
+            svg.push_str("\"/>\n");
+            let _ = write!(
+                svg,
+                r#"<polyline fill="none" stroke="{}" stroke-width="1.2" points=""#,
+                s.colour
+            );
+            for &(k, x) in &xs {
+                let _ = write!(svg, "{:.1},{:.1} ", sx(x), sy(b.cells[k].mean()));
+            }
+            svg.pop();
+            svg.push_str("\"/>\n");
         }
     }
-    let _ = writeln!(svg, "</g>");
-}
-
-fn dash_attr(dash: Option<&str>) -> String {
-    dash.map(|d| format!(r#" stroke-dasharray="{d}""#))
-        .unwrap_or_default()
 }
 
 /// Grows `(lo, hi)` to include `x`.
@@ -592,19 +671,55 @@ mod tests {
         assert!(lo < 5.0 && hi > 5.0);
     }
 
+    /// The buckets' min, max, mean and count, against a direct computation
+    /// over the points of each bucket; every point lies inside its bucket's
+    /// envelope.
     #[test]
-    fn binner_keeps_extremes_and_breaks_on_gaps() {
-        let mut b = Binner::new((0.0, 10.0), 10);
-        for (x, y) in [(0.1, 1.0), (0.2, 5.0), (0.3, -2.0), (0.4, 0.0)] {
+    fn buckets_are_the_min_max_and_mean_of_their_points() {
+        let x_range = (0.0, 10.0);
+        let n = 37;
+        let points: Vec<(f64, f64)> = (0..5000)
+            .map(|i| {
+                let x = (i as f64 * 0.618_033_988_75).fract() * 10.0;
+                (x, (x * 3.0).sin() * 50.0 + (i % 13) as f64)
+            })
+            .filter(|(x, _)| !(4.0..5.0).contains(x)) // an empty stretch
+            .chain([(10.0, 7.0), (0.0, -3.0)]) // both ends
+            .collect();
+        let mut b = Buckets::new(x_range, n);
+        for &(x, y) in &points {
             b.push(x, y);
         }
-        b.push(1.5, 3.0);
-        b.skip();
-        b.push(5.5, 4.0);
-        let segs = b.finish();
-        assert_eq!(
-            segs,
-            vec![vec![(0.2, 5.0), (0.3, -2.0), (1.5, 3.0)], vec![(5.5, 4.0)]]
+        b.push(3.0, f64::NAN); // not plotted
+        for (k, bucket) in b.cells.iter().enumerate() {
+            let inside: Vec<f64> = points
+                .iter()
+                .filter(|(x, _)| bucket_of(x_range, n, *x) == k)
+                .map(|p| p.1)
+                .collect();
+            assert_eq!(bucket.count, inside.len(), "bucket {k}");
+            if inside.is_empty() {
+                continue;
+            }
+            let lo = inside.iter().copied().fold(f64::INFINITY, f64::min);
+            let hi = inside.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            let mean = inside.iter().sum::<f64>() / inside.len() as f64;
+            assert_eq!((bucket.lo, bucket.hi), (lo, hi), "bucket {k}");
+            // (The same sum in another order: a few ulps.)
+            assert!((bucket.mean() - mean).abs() <= 1e-12 * mean.abs().max(1.0));
+            assert!(inside.iter().all(|&y| bucket.lo <= y && y <= bucket.hi));
+        }
+        // Every point is in its bucket's envelope (the ends included).
+        for &(x, y) in &points {
+            let c = &b.cells[bucket_of(x_range, n, x)];
+            assert!(c.lo <= y && y <= c.hi, "({x}, {y})");
+        }
+        // The empty stretch breaks the runs.
+        let runs = b.runs();
+        assert!(runs.len() >= 2, "{runs:?}");
+        assert!(
+            runs.iter()
+                .all(|r| b.cells[r.clone()].iter().all(|c| c.count > 0))
         );
     }
 

@@ -6,6 +6,12 @@
 //! the formats cannot drift apart (a test also checks the names against the
 //! struct's own field names).
 //!
+//! The default `.npy` holds the *lean* row instead ([`Record::LEAN_COLUMNS`],
+//! [`Record::visit_lean`]; [`Format::Lean`]): small integers, the flags
+//! packed in one byte, f32 for the columns whose rounding is far below the
+//! agreement tolerance, and none of the columns derivable from the others
+//! (the module docs of [`super`] list them, with the reasons and formulas).
+//!
 //! At the target workload `revolutions.csv` has millions of rows, so rows are
 //! formatted with `ryu`/`itoa` into reusable buffers, chunk by chunk in
 //! parallel with rayon, while the previous group of chunks is written out.
@@ -20,36 +26,58 @@ use crate::solve::{PairRow, RevolutionRow};
 /// Rows formatted per parallel task (about 2 MB of CSV).
 const CHUNK_ROWS: usize = 8192;
 
+/// Which row an `.npy` file holds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Format {
+    /// [`Record::LEAN_COLUMNS`]: the default.
+    Lean,
+    /// [`Record::COLUMNS`]: every field of the struct, integers `<u4`/`<i8`,
+    /// measurements `<f8`, flags `|u1` (`--full`).
+    Full,
+}
+
 /// A column's storage type.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(super) enum Kind {
+    /// `<u2`.
+    U16,
     /// `<u4`.
     U32,
+    /// `<i4`.
+    I32,
     /// `<i8`.
     I64,
+    /// `<f4`.
+    F32,
     /// `<f8`.
     F64,
     /// `|u1`, 0 or 1.
     Bool,
+    /// `|u1`, a bit field of flags.
+    Bits,
 }
 
 impl Kind {
     /// numpy's descriptor.
     fn descr(self) -> &'static str {
         match self {
+            Kind::U16 => "<u2",
             Kind::U32 => "<u4",
+            Kind::I32 => "<i4",
             Kind::I64 => "<i8",
+            Kind::F32 => "<f4",
             Kind::F64 => "<f8",
-            Kind::Bool => "|u1",
+            Kind::Bool | Kind::Bits => "|u1",
         }
     }
 
     /// Bytes in a packed record.
     pub(super) fn size(self) -> usize {
         match self {
-            Kind::U32 => 4,
+            Kind::U16 => 2,
+            Kind::U32 | Kind::I32 | Kind::F32 => 4,
             Kind::I64 | Kind::F64 => 8,
-            Kind::Bool => 1,
+            Kind::Bool | Kind::Bits => 1,
         }
     }
 }
@@ -57,14 +85,22 @@ impl Kind {
 /// One value of a row.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(super) enum Value {
+    /// A small index (lean row; [`Record::lean_fits`] checked the range).
+    U16(u16),
     /// An unsigned index or count.
     U32(u32),
+    /// A revolution number in the lean row.
+    I32(i32),
     /// A signed revolution number.
     I64(i64),
+    /// A measurement rounded to f32 (lean row).
+    F32(f32),
     /// A measurement.
     F64(f64),
     /// A flag.
     Bool(bool),
+    /// Flags packed in one byte (lean row; bit `i` is flag `i`).
+    Bits(u8),
 }
 
 #[cfg(test)]
@@ -72,12 +108,40 @@ impl Value {
     /// The column kind this value belongs to.
     pub(super) fn kind(self) -> Kind {
         match self {
+            Value::U16(_) => Kind::U16,
             Value::U32(_) => Kind::U32,
+            Value::I32(_) => Kind::I32,
             Value::I64(_) => Kind::I64,
+            Value::F32(_) => Kind::F32,
             Value::F64(_) => Kind::F64,
             Value::Bool(_) => Kind::Bool,
+            Value::Bits(_) => Kind::Bits,
         }
     }
+}
+
+/// The largest magnitude, in µrad of tilt equivalent, that a lean f32 column
+/// may hold: its f32 rounding (relative 2⁻²⁴ = 5.96·10⁻⁸) is then at most
+/// 10⁴ · 2⁻²⁴ = 6.0·10⁻⁴ µrad, 17× below the 0.01 µrad to which the backends
+/// agree with the reference. A rate in °/h is converted to tilt equivalent by
+/// dividing by |ωr| (the fit's C = −Ωx/ωr; the rate offset enters as ω0/ωr):
+/// at 2 rotations/s 10⁴ µrad is 2.6·10⁴ °/h, at 0.05 rotations/s 650 °/h.
+pub const LEAN_F32_MAX_URAD: f64 = 1e4;
+
+/// Packs flags into one byte, `flags[i]` as bit `i`.
+pub(super) fn pack_flags(flags: &[bool]) -> u8 {
+    debug_assert!(flags.len() <= 8);
+    flags
+        .iter()
+        .enumerate()
+        .fold(0u8, |acc, (i, &f)| acc | (u8::from(f) << i))
+}
+
+/// Whether `x` (a rate, °/h) is within [`LEAN_F32_MAX_URAD`] of tilt
+/// equivalent at `deg_h_per_urad` (|ωr| in °/h per µrad); NaN fits (f32
+/// holds it exactly), ±∞ does not need to (also exact) and fits.
+fn rate_fits(x: f64, deg_h_per_urad: f64) -> bool {
+    !x.is_finite() || x.abs() <= LEAN_F32_MAX_URAD * deg_h_per_urad
 }
 
 /// A row type written as a table.
@@ -91,6 +155,17 @@ pub(super) trait Record: Sync {
     fn label_index(&self) -> usize;
     /// Calls `f` with each value, in [`Record::COLUMNS`] order.
     fn visit(&self, f: impl FnMut(Value));
+    /// The lean row's columns ([`Format::Lean`]), in order.
+    const LEAN_COLUMNS: &'static [(&'static str, Kind)];
+    /// The names of the flags packed in the lean row's `flags`, bit 0 first.
+    const LEAN_FLAGS: &'static [&'static str];
+    /// Calls `f` with each lean value, in [`Record::LEAN_COLUMNS`] order.
+    fn visit_lean(&self, f: impl FnMut(Value));
+    /// Whether the lean row holds this row within its stated bounds: the
+    /// index and revolution fit their small integers, and every f32 column
+    /// is within [`LEAN_F32_MAX_URAD`] of tilt equivalent (`deg_h_per_urad`:
+    /// |ωr| of the row's gyro in °/h per µrad of tilt).
+    fn lean_fits(&self, deg_h_per_urad: f64) -> bool;
 }
 
 impl Record for RevolutionRow {
@@ -169,6 +244,74 @@ impl Record for RevolutionRow {
         f(Value::Bool(self.earth_corrected));
         f(Value::Bool(self.attitude_bridged));
     }
+
+    const LEAN_COLUMNS: &'static [(&'static str, Kind)] = &[
+        ("gyro", Kind::U16),
+        ("revolution", Kind::I32),
+        ("start_s", Kind::F64),
+        ("frame_rate_x_deg_h", Kind::F32),
+        ("frame_rate_z_deg_h", Kind::F32),
+        ("frame_rate_x_sigma_deg_h", Kind::F32),
+        ("frame_rate_z_sigma_deg_h", Kind::F32),
+        ("attitude_x_urad", Kind::F64),
+        ("attitude_z_urad", Kind::F64),
+        ("attitude_x_sigma_urad", Kind::F32),
+        ("attitude_z_sigma_urad", Kind::F32),
+        ("rate_offset_deg_h", Kind::F32),
+        ("flags", Kind::Bits),
+    ];
+    const LEAN_FLAGS: &'static [&'static str] = &[
+        "complete",
+        "valid",
+        "timing_ok",
+        "earth_corrected",
+        "attitude_bridged",
+    ];
+
+    #[inline]
+    fn visit_lean(&self, mut f: impl FnMut(Value)) {
+        f(Value::U16(self.gyro as u16));
+        f(Value::I32(self.revolution as i32));
+        f(Value::F64(self.start_s));
+        for x in [
+            self.frame_rate_x_deg_h,
+            self.frame_rate_z_deg_h,
+            self.frame_rate_x_sigma_deg_h,
+            self.frame_rate_z_sigma_deg_h,
+        ] {
+            f(Value::F32(x as f32));
+        }
+        f(Value::F64(self.attitude_x_urad));
+        f(Value::F64(self.attitude_z_urad));
+        for x in [
+            self.attitude_x_sigma_urad,
+            self.attitude_z_sigma_urad,
+            self.rate_offset_deg_h,
+        ] {
+            f(Value::F32(x as f32));
+        }
+        f(Value::Bits(pack_flags(&[
+            self.complete,
+            self.valid,
+            self.timing_ok,
+            self.earth_corrected,
+            self.attitude_bridged,
+        ])));
+    }
+
+    fn lean_fits(&self, deg_h_per_urad: f64) -> bool {
+        // (σ columns are exempt: a 1σ is itself uncertain by percents, far
+        // above f32's relative 6·10⁻⁸, at any magnitude.)
+        self.gyro <= u32::from(u16::MAX)
+            && i32::try_from(self.revolution).is_ok()
+            && [
+                self.frame_rate_x_deg_h,
+                self.frame_rate_z_deg_h,
+                self.rate_offset_deg_h,
+            ]
+            .into_iter()
+            .all(|x| rate_fits(x, deg_h_per_urad))
+    }
 }
 
 impl Record for PairRow {
@@ -231,11 +374,86 @@ impl Record for PairRow {
         f(Value::Bool(self.valid));
         f(Value::Bool(self.attitude_bridged));
     }
+
+    const LEAN_COLUMNS: &'static [(&'static str, Kind)] = &[
+        ("pair", Kind::U16),
+        ("revolution", Kind::I32),
+        ("time_s", Kind::F64),
+        ("frame_rate_x_deg_h", Kind::F32),
+        ("frame_rate_z_deg_h", Kind::F32),
+        ("frame_rate_x_sigma_deg_h", Kind::F32),
+        ("frame_rate_z_sigma_deg_h", Kind::F32),
+        ("attitude_x_urad", Kind::F64),
+        ("attitude_z_urad", Kind::F64),
+        ("attitude_x_sigma_urad", Kind::F32),
+        ("attitude_z_sigma_urad", Kind::F32),
+        ("tilt_z_urad", Kind::F32),
+        ("tilt_x_urad", Kind::F32),
+        ("omega_x_deg_h", Kind::F32),
+        ("omega_z_deg_h", Kind::F32),
+        ("flags", Kind::Bits),
+    ];
+    const LEAN_FLAGS: &'static [&'static str] = &["valid", "attitude_bridged"];
+
+    #[inline]
+    fn visit_lean(&self, mut f: impl FnMut(Value)) {
+        f(Value::U16(self.pair as u16));
+        f(Value::I32(self.revolution as i32));
+        f(Value::F64(self.time_s));
+        for x in [
+            self.frame_rate_x_deg_h,
+            self.frame_rate_z_deg_h,
+            self.frame_rate_x_sigma_deg_h,
+            self.frame_rate_z_sigma_deg_h,
+        ] {
+            f(Value::F32(x as f32));
+        }
+        f(Value::F64(self.attitude_x_urad));
+        f(Value::F64(self.attitude_z_urad));
+        for x in [
+            self.attitude_x_sigma_urad,
+            self.attitude_z_sigma_urad,
+            self.tilt_z_urad,
+            self.tilt_x_urad,
+            self.omega_x_deg_h,
+            self.omega_z_deg_h,
+        ] {
+            f(Value::F32(x as f32));
+        }
+        f(Value::Bits(pack_flags(&[
+            self.valid,
+            self.attitude_bridged,
+        ])));
+    }
+
+    fn lean_fits(&self, deg_h_per_urad: f64) -> bool {
+        let tilt_fits = |x: f64| !x.is_finite() || x.abs() <= LEAN_F32_MAX_URAD;
+        self.pair <= u32::from(u16::MAX)
+            && i32::try_from(self.revolution).is_ok()
+            && tilt_fits(self.tilt_z_urad)
+            && tilt_fits(self.tilt_x_urad)
+            && [
+                self.frame_rate_x_deg_h,
+                self.frame_rate_z_deg_h,
+                self.omega_x_deg_h,
+                self.omega_z_deg_h,
+            ]
+            .into_iter()
+            .all(|x| rate_fits(x, deg_h_per_urad))
+    }
+}
+
+/// The columns of `format`.
+pub(super) fn columns<R: Record>(format: Format) -> &'static [(&'static str, Kind)] {
+    match format {
+        Format::Lean => R::LEAN_COLUMNS,
+        Format::Full => R::COLUMNS,
+    }
 }
 
 /// The numpy structured dtype literal, e.g. `[('gyro', '<u4'), ...]`.
-pub(super) fn npy_descr<R: Record>() -> String {
-    let fields: Vec<String> = R::COLUMNS
+pub(super) fn npy_descr<R: Record>(format: Format) -> String {
+    let fields: Vec<String> = columns::<R>(format)
         .iter()
         .map(|(name, kind)| format!("('{name}', '{}')", kind.descr()))
         .collect();
@@ -243,14 +461,21 @@ pub(super) fn npy_descr<R: Record>() -> String {
 }
 
 /// Bytes per packed record.
-pub(super) fn record_size<R: Record>() -> usize {
-    R::COLUMNS.iter().map(|(_, k)| k.size()).sum()
+pub(super) fn record_size<R: Record>(format: Format) -> usize {
+    columns::<R>(format).iter().map(|(_, k)| k.size()).sum()
 }
 
 /// Writes `rows` as a 1-D `.npy` structured array (packed, little-endian).
-pub(super) fn write_npy<R: Record, W: Write + Send>(w: &mut W, rows: &[R]) -> io::Result<()> {
-    w.write_all(&crate::npy::header_bytes(&npy_descr::<R>(), &[rows.len()]))?;
-    write_chunked(w, rows, npy_records)
+pub(super) fn write_npy<R: Record, W: Write + Send>(
+    w: &mut W,
+    rows: &[R],
+    format: Format,
+) -> io::Result<()> {
+    w.write_all(&crate::npy::header_bytes(
+        &npy_descr::<R>(format),
+        &[rows.len()],
+    ))?;
+    write_chunked(w, rows, |chunk, out| npy_records(chunk, out, format))
 }
 
 /// Writes `rows` as [`write_npy`] does into `w`, a newly created file
@@ -261,37 +486,44 @@ pub(super) fn write_npy<R: Record, W: Write + Send>(w: &mut W, rows: &[R]) -> io
 pub(super) fn write_npy_file<R: Record + Sync>(
     w: &mut io::BufWriter<std::fs::File>,
     rows: &[R],
+    format: Format,
 ) -> io::Result<()> {
     #[cfg(unix)]
     {
         use std::os::unix::fs::FileExt;
-        let header = crate::npy::header_bytes(&npy_descr::<R>(), &[rows.len()]);
+        let header = crate::npy::header_bytes(&npy_descr::<R>(format), &[rows.len()]);
         w.write_all(&header)?;
         w.flush()?;
         let file = w.get_ref();
-        let (base, record) = (header.len() as u64, record_size::<R>() as u64);
+        let (base, record) = (header.len() as u64, record_size::<R>(format) as u64);
         rows.par_chunks(CHUNK_ROWS)
             .enumerate()
             .try_for_each_init(Vec::new, |buf, (i, chunk)| {
                 buf.clear();
-                npy_records(chunk, buf);
+                npy_records(chunk, buf, format);
                 file.write_all_at(buf, base + (i * CHUNK_ROWS) as u64 * record)
             })
     }
     #[cfg(not(unix))]
-    write_npy(w, rows)
+    write_npy(w, rows, format)
 }
 
-/// Appends the packed records of `rows` to `out`.
-fn npy_records<R: Record>(rows: &[R], out: &mut Vec<u8>) {
-    out.reserve(rows.len() * record_size::<R>());
-    for row in rows {
-        row.visit(|v| match v {
-            Value::U32(x) => out.extend_from_slice(&x.to_le_bytes()),
-            Value::I64(x) => out.extend_from_slice(&x.to_le_bytes()),
-            Value::F64(x) => out.extend_from_slice(&x.to_le_bytes()),
-            Value::Bool(x) => out.push(x as u8),
-        });
+/// Appends the packed records of `rows` in `format` to `out`.
+fn npy_records<R: Record>(rows: &[R], out: &mut Vec<u8>, format: Format) {
+    out.reserve(rows.len() * record_size::<R>(format));
+    let mut put = |v: Value| match v {
+        Value::U16(x) => out.extend_from_slice(&x.to_le_bytes()),
+        Value::U32(x) => out.extend_from_slice(&x.to_le_bytes()),
+        Value::I32(x) => out.extend_from_slice(&x.to_le_bytes()),
+        Value::I64(x) => out.extend_from_slice(&x.to_le_bytes()),
+        Value::F32(x) => out.extend_from_slice(&x.to_le_bytes()),
+        Value::F64(x) => out.extend_from_slice(&x.to_le_bytes()),
+        Value::Bool(x) => out.push(x as u8),
+        Value::Bits(x) => out.push(x),
+    };
+    match format {
+        Format::Lean => rows.iter().for_each(|r| r.visit_lean(&mut put)),
+        Format::Full => rows.iter().for_each(|r| r.visit(&mut put)),
     }
 }
 
@@ -335,10 +567,14 @@ pub(super) fn csv_lines<R: Record>(rows: &[R], labels: &[Vec<u8>], out: &mut Vec
                 out.push(b',');
             }
             match v {
+                Value::U16(x) => out.extend_from_slice(ints.format(x).as_bytes()),
                 Value::U32(x) => out.extend_from_slice(ints.format(x).as_bytes()),
+                Value::I32(x) => out.extend_from_slice(ints.format(x).as_bytes()),
                 Value::I64(x) => out.extend_from_slice(ints.format(x).as_bytes()),
+                Value::F32(x) => out.extend_from_slice(float_text(&mut floats, f64::from(x))),
                 Value::F64(x) => out.extend_from_slice(float_text(&mut floats, x)),
                 Value::Bool(x) => out.push(if x { b'1' } else { b'0' }),
+                Value::Bits(x) => out.extend_from_slice(ints.format(x).as_bytes()),
             }
             if first {
                 out.push(b',');
@@ -458,9 +694,26 @@ mod tests {
         row.visit(|v| kinds.push(v.kind()));
         let declared: Vec<Kind> = R::COLUMNS.iter().map(|(_, k)| *k).collect();
         assert_eq!(kinds, declared, "visit order must match COLUMNS");
-        let mut bytes = Vec::new();
-        npy_records(std::slice::from_ref(row), &mut bytes);
-        assert_eq!(bytes.len(), record_size::<R>());
+        let mut lean = Vec::new();
+        row.visit_lean(|v| lean.push(v.kind()));
+        let declared: Vec<Kind> = R::LEAN_COLUMNS.iter().map(|(_, k)| *k).collect();
+        assert_eq!(lean, declared, "visit_lean order must match LEAN_COLUMNS");
+        // The lean row's columns are the full row's (in its order), plus
+        // `flags`, which packs flags of the full row.
+        let lean_names: Vec<&str> = R::LEAN_COLUMNS.iter().map(|(n, _)| *n).collect();
+        let kept: Vec<&str> = names
+            .iter()
+            .copied()
+            .filter(|n| lean_names.contains(n))
+            .collect();
+        assert_eq!(lean_names[..lean_names.len() - 1], kept[..]);
+        assert_eq!(lean_names.last(), Some(&"flags"));
+        assert!(R::LEAN_FLAGS.iter().all(|f| names.contains(f)));
+        for format in [Format::Lean, Format::Full] {
+            let mut bytes = Vec::new();
+            npy_records(std::slice::from_ref(row), &mut bytes, format);
+            assert_eq!(bytes.len(), record_size::<R>(format));
+        }
     }
 
     #[test]
@@ -481,11 +734,30 @@ mod tests {
             ..PairRow::default()
         });
         // gyro, revolution, 22 f64 columns, samples, 5 flags.
-        assert_eq!(record_size::<RevolutionRow>(), 4 + 8 + 22 * 8 + 4 + 5);
+        assert_eq!(
+            record_size::<RevolutionRow>(Format::Full),
+            4 + 8 + 22 * 8 + 4 + 5
+        );
         assert!(
-            npy_descr::<RevolutionRow>()
+            npy_descr::<RevolutionRow>(Format::Full)
                 .starts_with("[('gyro', '<u4'), ('revolution', '<i8'), ('start_s', '<f8')")
         );
+        // Lean: gyro, revolution, start_s, 4 f32 rates, 2 f64 attitudes,
+        // 3 f32 (attitude σ, rate offset), the flag byte: under the 60 B
+        // budget of a revolution at h = 25 (issue 14: 30 % of its 200 B).
+        assert_eq!(
+            record_size::<RevolutionRow>(Format::Lean),
+            2 + 4 + 8 + 16 + 16 + 12 + 1
+        );
+        assert_eq!(
+            record_size::<PairRow>(Format::Lean),
+            2 + 4 + 8 + 16 + 16 + 24 + 1
+        );
+        assert!(
+            npy_descr::<RevolutionRow>(Format::Lean)
+                .starts_with("[('gyro', '<u2'), ('revolution', '<i4'), ('start_s', '<f8')")
+        );
+        assert!(npy_descr::<RevolutionRow>(Format::Lean).ends_with("('flags', '|u1')]"));
     }
 
     #[test]
@@ -519,30 +791,32 @@ mod tests {
         write_csv(&mut parallel, &rows, &labels).unwrap();
         assert!(serial == parallel, "parallel CSV differs from serial");
 
-        let mut serial = Vec::new();
-        npy_records(&rows, &mut serial);
-        let mut parallel = Vec::new();
-        write_chunked(&mut parallel, &rows, npy_records).unwrap();
-        assert!(
-            serial == parallel,
-            "parallel npy records differ from serial"
-        );
-
-        // The positioned parallel writes into a file: the same bytes as the
-        // serial stream, header included, for a partial last chunk and none.
-        for rows in [&rows[..], &rows[..CHUNK_ROWS * 2], &[]] {
-            let dir = tempfile::tempdir().unwrap();
-            let path = dir.path().join("r.npy");
-            let mut w = io::BufWriter::new(std::fs::File::create(&path).unwrap());
-            write_npy_file(&mut w, rows).unwrap();
-            drop(w.into_inner().unwrap());
+        for format in [Format::Lean, Format::Full] {
             let mut serial = Vec::new();
-            write_npy(&mut serial, rows).unwrap();
+            npy_records(&rows, &mut serial, format);
+            let mut parallel = Vec::new();
+            write_chunked(&mut parallel, &rows, |c, o| npy_records(c, o, format)).unwrap();
             assert!(
-                std::fs::read(&path).unwrap() == serial,
-                "{} rows",
-                rows.len()
+                serial == parallel,
+                "parallel npy records differ from serial"
             );
+
+            // The positioned parallel writes into a file: the same bytes as the
+            // serial stream, header included, for a partial last chunk and none.
+            for rows in [&rows[..], &rows[..CHUNK_ROWS * 2], &[]] {
+                let dir = tempfile::tempdir().unwrap();
+                let path = dir.path().join("r.npy");
+                let mut w = io::BufWriter::new(std::fs::File::create(&path).unwrap());
+                write_npy_file(&mut w, rows, format).unwrap();
+                drop(w.into_inner().unwrap());
+                let mut serial = Vec::new();
+                write_npy(&mut serial, rows, format).unwrap();
+                assert!(
+                    std::fs::read(&path).unwrap() == serial,
+                    "{} rows",
+                    rows.len()
+                );
+            }
         }
 
         let mut empty = Vec::new();

@@ -165,7 +165,7 @@ fn results_dir_g(dir: &Path, seed: u64, azimuth_deg: f64, g: [f64; 2]) {
     let opts = OutputOptions {
         revolutions_csv: false,
         plot: false,
-        durable: false,
+        ..OutputOptions::default()
     };
     write_results(&res, &dir.join("res"), &opts).expect("write results");
 }
