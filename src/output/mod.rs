@@ -5,17 +5,50 @@
 //!
 //! | file | content |
 //! | --- | --- |
-//! | `revolutions.npy` | 1-D structured array, one record per [`RevolutionRow`], fields named like the struct's (`np.load(p)['tilt_z_urad']`) |
-//! | `revolutions.csv` | the same columns plus `gyro_name` after `gyro` (optional: [`OutputOptions::revolutions_csv`]) |
+//! | `revolutions.npy` | 1-D structured array, one record per [`RevolutionRow`]: the lean row by default, the full row with [`OutputOptions::full`]; fields named like the struct's (`np.load(p)['frame_rate_x_deg_h']`) |
+//! | `revolutions.csv` | every column plus `gyro_name` after `gyro`, when asked and at most [`OutputOptions::csv_row_limit`] rows, or always with [`OutputOptions::csv_always`] |
 //! | `pairs.npy`, `pairs.csv` | the same for [`PairRow`], with `pair_name` = `forward/reverse` in the CSV |
-//! | `allan.csv` | Allan deviation of each gyro's and pair's per-revolution series ([`crate::allan::revolutions`]; with `revolutions.csv`) |
-//! | `summary.json` | [`Summary`], non-finite numbers as `null` |
-//! | `tilt.svg` | θz, θx and rate offset over time (optional: [`OutputOptions::plot`]) |
+//! | `allan.csv` | Allan deviation of each gyro's and pair's per-revolution series ([`crate::allan::revolutions`]; unless [`OutputOptions::revolutions_csv`] is off) |
+//! | `summary.json` | [`Summary`], non-finite numbers as `null`, and [`Outputs`] as `outputs` |
+//! | `tilt.svg` | θz, θx and rate offset over time per rotation rate and pair, as min/max bands and means (optional: [`OutputOptions::plot`]) |
 //!
-//! In the `.npy` files integers are `<u4`/`<i8`, measurements `<f8` and flags
-//! `|u1` (0/1), packed, little-endian, C order. In the CSV files floats are
-//! the shortest text that reads back to the same f64, `NaN`/`inf`/`-inf`
-//! where not finite, and flags 0/1.
+//! **The full row** (`--full`): integers `<u4`/`<i8`, every measurement
+//! `<f8`, flags `|u1` (0/1), packed, little-endian, C order: 197 bytes.
+//!
+//! **The lean row** (the default): 59 bytes, 30 % of the 200 bytes of input
+//! a revolution has at h = 25 (50 f32 samples). Kept, of the full row's
+//! columns:
+//!
+//! | column | type | why that type is safe |
+//! | --- | --- | --- |
+//! | `gyro` | `<u2` | checked ≤ 65535 |
+//! | `revolution` | `<i4` | checked to fit (2³¹ revolutions: 34 years at 2 rotations/s) |
+//! | `start_s` | `<f8` | a time over a long recording: f32 would step by 0.06 s at 10 days |
+//! | `frame_rate_x_deg_h`, `frame_rate_z_deg_h` | `<f4` | a rate is −ωr·C, so its f32 rounding (2⁻²⁴ relative) is 2⁻²⁴·\|θ\| of tilt; checked ≤ [`LEAN_F32_MAX_URAD`] = 10⁴ µrad of tilt equivalent, that is ≤ 6·10⁻⁴ µrad, 17× below the 0.01 µrad to which the backends agree |
+//! | `frame_rate_x_sigma_deg_h`, `frame_rate_z_sigma_deg_h` | `<f4` | a 1σ is itself uncertain by percents (its N² comes from 17 revolutions), 10⁵× f32's rounding, at any size |
+//! | `attitude_x_urad`, `attitude_z_urad` | `<f8` | a running integral: without a `[site]` it integrates the Earth rate to 10⁸ µrad over days, where f32 steps by 8 µrad |
+//! | `attitude_x_sigma_urad`, `attitude_z_sigma_urad` | `<f4` | a 1σ, as above |
+//! | `rate_offset_deg_h` | `<f4` | the bias enters the fit as ω0/ωr of tilt: checked like the rates |
+//! | `flags` | `\|u1` | bit 0 `complete`, 1 `valid`, 2 `timing_ok`, 3 `earth_corrected`, 4 `attitude_bridged` (`(a['flags'] >> 1) & 1` is `valid`) |
+//!
+//! Left out, derivable (f = the gyro's `rotation_hz`, K = 3600·180/π, n its
+//! samples per revolution, fs the sample rate; `tests/io/lean.rs` checks
+//! each): `mid_s = start_s + n/fs`, `tilt_z_urad = −frame_rate_x_deg_h/(2πf·K)·10⁶`,
+//! `tilt_x_urad = frame_rate_z_deg_h/(2πf·K)·10⁶`, their σ with |2πf|. Left
+//! out, in `--full` only: the uncorrected tilts, the quarter-phase picks,
+//! `residual_urad`, `samples`. The lean pair row (71 bytes) keeps `pair`
+//! `<u2`, `revolution` `<i4`, `time_s` `<f8`, the frame rates and their σ
+//! `<f4`, the attitudes `<f8` (σ `<f4`), `tilt_*_urad` and `omega_*_deg_h`
+//! `<f4` (checked like the rates; a pair's tilt directly against 10⁴ µrad)
+//! and `flags` (bit 0 `valid`, 1 `attitude_bridged`); the latitude and
+//! azimuth follow from ω (`spinoff north`; `summary.json` has them). A row
+//! that does not pass a check gets the whole file written as full rows,
+//! with a note ([`Written::notes`]) and `outputs` saying so.
+//!
+//! In the CSV files floats are the shortest text that reads back to the
+//! same f64, `NaN`/`inf`/`-inf` where not finite, and flags 0/1. A row CSV
+//! skipped for its size ([`CSV_ROW_LIMIT`]) is a note and `"skipped"` in
+//! `outputs`.
 //!
 //! [`RevolutionRow`]: crate::solve::RevolutionRow
 //! [`PairRow`]: crate::solve::PairRow

@@ -9,6 +9,7 @@ mod bad_phase;
 mod batch;
 mod import;
 mod import_phase;
+mod lean;
 mod numpy_peers;
 mod parser_props;
 mod quiet;
