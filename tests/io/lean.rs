@@ -303,3 +303,52 @@ fn no_csv_writes_no_csv_and_conflicts_with_csv() {
     assert_eq!(o.status.code(), Some(2), "a usage error");
     assert!(!dir.path().join("o2").exists());
 }
+
+/// Over 10⁵ revolution rows (2 gyros at ±10 rotations/s for 5010 s at 100
+/// Hz: 100198 rows, 4 MB of f4): no `revolutions.csv` by default, one stdout
+/// line and `summary.json` saying so; `--csv` writes it, every row.
+#[test]
+fn a_large_run_skips_the_csv_and_says_so_and_csv_forces_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let toml = r#"
+sensor = "nav-fog"
+sample_rate_hz = 100.0
+duration_s = 5010.0
+dtype = "f4"
+seed = 7
+physics = "patent-eq1"
+[[gyro]]
+name = "f"
+rotation_hz = 10.0
+[[gyro]]
+name = "r"
+rotation_hz = -10.0
+"#;
+    let (_, manifest) = common::simulate_into(&dir.path().join("rec"), toml);
+    let out = dir.path().join("o");
+    let stdout = process(&manifest, &out, &["--no-plot"]);
+    let note: Vec<&str> = stdout
+        .lines()
+        .filter(|l| l.contains("revolutions.csv"))
+        .collect();
+    assert_eq!(
+        note,
+        [
+            "spinoff: revolutions.csv not written: 100198 rows > 100000 (the .npy holds the same rows; --csv writes it)"
+        ],
+        "{stdout}"
+    );
+    assert!(!out.join("revolutions.csv").exists());
+    assert!(out.join("allan.csv").is_file() && out.join("pairs.csv").is_file());
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["outputs"]["revolutions_csv"], "skipped");
+    assert_eq!(summary["outputs"]["csv_row_limit"], 100_000);
+    let (_, lean) = read_structured(&out.join("revolutions.npy"));
+    assert_eq!(lean["gyro"].1.len(), 100_198);
+
+    let stdout = process(&manifest, &out, &["--no-plot", "--csv"]);
+    assert!(!stdout.contains("not written"), "{stdout}");
+    let csv = std::fs::read_to_string(out.join("revolutions.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 100_198);
+}
