@@ -76,6 +76,9 @@
 //!   correlation (drifting columns) the same factor still moves the
 //!   estimate the right way, up, by at most 8 % (ρ̂₁ = 1, 5 batches).
 
+use std::collections::HashMap;
+use std::sync::{Mutex, OnceLock};
+
 use crate::earth::RAD_S_TO_DEG_H;
 use crate::plan::{Plan, Revolution};
 use crate::solve::RevolutionRow;
@@ -86,6 +89,49 @@ pub const POOL: usize = 8;
 /// Window starts above which the ARW kernel is evaluated on a scaled grid
 /// (its results converge like 1/n²: at 256 they are within 3·10⁻⁴ of the limit).
 const MAX_EXACT: usize = 256;
+
+/// Entries a [`Memo`] holds before it starts afresh (a batch sees a few
+/// samples-per-revolution values, each with a handful of partial-revolution
+/// offsets; this bounds the memory of a long run over varied recordings).
+const MEMO_CAPACITY: usize = 4096;
+
+/// A process-wide memo of a pure function of the revolution geometry.
+///
+/// The kernels below cost O(m²) with m up to [`MAX_EXACT`] (≈ 1 ms per gyro
+/// for ResidualDof), a fixed cost per gyro whatever the recording's length:
+/// for a batch over many small recordings it was most of the time (issue 14:
+/// 60 % of `spinoff batch` over 100 ten-minute recordings). Every recording
+/// of an archive shares its rig's samples per revolution, so each value is
+/// computed once per process. The value is the function's, bit for bit: the
+/// key is the arguments' exact bits, and the computation runs outside the
+/// lock (two threads may both compute a missing value; they get the same).
+struct Memo<V>(OnceLock<Mutex<HashMap<[u64; 3], V>>>);
+
+impl<V: Copy> Memo<V> {
+    const fn new() -> Memo<V> {
+        Memo(OnceLock::new())
+    }
+
+    fn get(&self, key: [u64; 3], compute: impl FnOnce() -> V) -> V {
+        let map = self.0.get_or_init(|| Mutex::new(HashMap::new()));
+        // (a panic elsewhere while holding the lock leaves a valid map)
+        let lock = || map.lock().unwrap_or_else(|p| p.into_inner());
+        if let Some(v) = lock().get(&key) {
+            return *v;
+        }
+        let v = compute();
+        let mut m = lock();
+        if m.len() >= MEMO_CAPACITY {
+            m.clear();
+        }
+        m.insert(key, v);
+        v
+    }
+}
+
+static FIT_NOISE: Memo<FitNoise> = Memo::new();
+static NEIGHBOUR_CORRELATION: Memo<f64> = Memo::new();
+static RESIDUAL_DOF: Memo<ResidualDof> = Memo::new();
 
 /// The ARW noise of one revolution's fit, per unit `N²·Δt` (N in rad/√s,
 /// Δt the sample interval).
@@ -131,8 +177,15 @@ fn weights(m: usize, omega: f64, offset: f64) -> (Vec<f64>, Vec<f64>) {
 }
 
 /// [`FitNoise`] of `m` window starts of a revolution of `n` samples whose
-/// first window start is `offset` samples after its phase 0.
+/// first window start is `offset` samples after its phase 0 (memoised:
+/// [`Memo`]).
 pub fn fit_noise(m: usize, n: f64, offset: f64) -> FitNoise {
+    FIT_NOISE.get([m as u64, n.to_bits(), offset.to_bits()], || {
+        fit_noise_exact(m, n, offset)
+    })
+}
+
+fn fit_noise_exact(m: usize, n: f64, offset: f64) -> FitNoise {
     if m > MAX_EXACT {
         // Same phase coverage on a coarser grid; the kernel scales with the
         // lag, so per unit N²·Δt the variances scale with n/n'.
@@ -148,7 +201,10 @@ pub fn fit_noise(m: usize, n: f64, offset: f64) -> FitNoise {
     let omega = std::f64::consts::TAU / n;
     let (a_c, a_s) = weights(m, omega, offset);
     // g·a for both weight vectors (y's covariance is g/16).
-    let g = |i: usize, j: usize| kernel((i as f64 - j as f64).abs(), h) / 16.0;
+    // The kernel depends on |i − j| only: tabulated once (the same values:
+    // `|i − j|` is an exact integer either way).
+    let table: Vec<f64> = (0..m).map(|d| kernel(d as f64, h) / 16.0).collect();
+    let g = |i: usize, j: usize| table[i.abs_diff(j)];
     let (mut gc, mut gs) = (vec![0.0; m], vec![0.0; m]);
     for i in 0..m {
         for j in 0..m {
@@ -177,8 +233,12 @@ pub fn fit_noise(m: usize, n: f64, offset: f64) -> FitNoise {
 }
 
 /// The correlation of C (and of S) between two consecutive complete
-/// revolutions of `n` samples under ARW (≈ 0.30).
+/// revolutions of `n` samples under ARW (≈ 0.30; memoised: [`Memo`]).
 pub fn neighbour_correlation(n: f64) -> f64 {
+    NEIGHBOUR_CORRELATION.get([n.to_bits(), 0, 0], || neighbour_correlation_exact(n))
+}
+
+fn neighbour_correlation_exact(n: f64) -> f64 {
     let m = (n.round() as usize).clamp(4, MAX_EXACT);
     let n = if n.round() as usize > MAX_EXACT {
         MAX_EXACT as f64
@@ -314,8 +374,13 @@ pub struct ResidualDof {
 
 impl ResidualDof {
     /// For complete revolutions of `n` samples (evaluated on a grid of at
-    /// most [`MAX_EXACT`] window starts: the ratios are scale-free).
+    /// most [`MAX_EXACT`] window starts: the ratios are scale-free;
+    /// memoised: [`Memo`]).
     pub fn new(n: f64) -> ResidualDof {
+        RESIDUAL_DOF.get([n.to_bits(), 0, 0], || ResidualDof::exact(n))
+    }
+
+    fn exact(n: f64) -> ResidualDof {
         let n = if n > MAX_EXACT as f64 {
             MAX_EXACT as f64
         } else {
@@ -610,6 +675,40 @@ pub fn t_factor(nu: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The memo gives each argument's own value, bit for bit, first call or
+    /// later, and never another argument's (nearby n, the same n with
+    /// another offset or window count all differ in value).
+    #[test]
+    fn memoised_kernels_are_the_direct_computation() {
+        let bits = |f: FitNoise| [f.var_c.to_bits(), f.var_s.to_bits(), f.residual2.to_bits()];
+        for _ in 0..2 {
+            for n in [4.0, 50.0, 50.5, 51.0, 255.0, 2000.0, 33333.3] {
+                let m = (n as f64).round() as usize;
+                for (m, offset) in [(m, 0.0), (m / 2 + 1, 0.25), (m / 2 + 1, 0.75)] {
+                    assert_eq!(
+                        bits(fit_noise(m, n, offset)),
+                        bits(fit_noise_exact(m, n, offset)),
+                        "fit_noise({m}, {n}, {offset})"
+                    );
+                }
+                assert_eq!(
+                    neighbour_correlation(n).to_bits(),
+                    neighbour_correlation_exact(n).to_bits(),
+                    "{n}"
+                );
+                let (memo, exact) = (ResidualDof::new(n), ResidualDof::exact(n));
+                assert_eq!(
+                    [memo.d.to_bits(), memo.x.to_bits()],
+                    [exact.d.to_bits(), exact.x.to_bits()],
+                    "{n}"
+                );
+            }
+        }
+        assert_ne!(ResidualDof::new(50.0), ResidualDof::new(50.5));
+        assert_ne!(fit_noise(26, 50.0, 0.25), fit_noise(26, 50.0, 0.75));
+        assert_ne!(fit_noise(26, 50.0, 0.25), fit_noise(27, 50.0, 0.25));
+    }
 
     /// Monte Carlo of the ARW model itself: Brownian θ (unit increments),
     /// y = D/4 at `m` window starts, the least-squares C and S, against
