@@ -6,7 +6,13 @@
 //!   ever written under ARCHIVE (OUT may not lie inside it, nor it inside OUT).
 //! - **Atomic results**: each recording's folder appears only complete
 //!   ([`stage`]); what an interrupted run leaves is hidden and removed when
-//!   that recording is next attempted.
+//!   that recording is next attempted. Results are durable before they
+//!   appear, synced in groups of recordings ([`stage`]'s module docs give
+//!   the order that makes this safe for resume). A group is committed once
+//!   it holds [`stage::GROUP_WORK_S`] of processing; the environment
+//!   variable `SPINOFF_COMMIT_EVERY_S` sets another bound (0: every
+//!   recording on its own, as slow as it is safe on a disk where a sync
+//!   costs little).
 //! - **Resumable**: a results folder whose `identity.json` matches the
 //!   recording's current [`Identity`] is skipped, so a re-run after a crash
 //!   does only what is missing and a re-run of a finished archive does
@@ -190,6 +196,7 @@ struct Item {
 /// unwritable OUT); a recording's failure is in the report instead.
 pub fn run(opts: &BatchOptions, engine: &Engine, selection: &str) -> Result<BatchReport> {
     let wall = Instant::now();
+    let commit_every_s = commit_every_s(|k| std::env::var_os(k))?;
     let (archive, out) = check_paths(&opts.archive, &opts.out)?;
     std::fs::create_dir_all(&out).map_err(|e| Error::io(&out, e))?;
     let options = ResultOptions::new(engine, &opts.output);
@@ -203,7 +210,7 @@ pub fn run(opts: &BatchOptions, engine: &Engine, selection: &str) -> Result<Batc
         0 => threads,
         j => j.min(threads),
     };
-    let reports = run_items(&items, engine, selection, opts, jobs);
+    let reports = run_items(&items, engine, selection, opts, jobs, commit_every_s);
 
     let mut totals = Totals::default();
     for r in &reports {
@@ -267,6 +274,24 @@ pub fn run(opts: &BatchOptions, engine: &Engine, selection: &str) -> Result<Batc
         crate::output::write_file_atomic(path, table.csv.as_bytes())?;
     }
     Ok(report)
+}
+
+/// The variable that bounds the processing time of a commit group.
+pub const COMMIT_EVERY_S: &str = "SPINOFF_COMMIT_EVERY_S";
+
+/// The processing time (s) at which staged results are committed:
+/// [`COMMIT_EVERY_S`] when set, else [`stage::GROUP_WORK_S`].
+fn commit_every_s(var: impl Fn(&str) -> Option<OsString>) -> Result<f64> {
+    let Some(v) = var(COMMIT_EVERY_S) else {
+        return Ok(stage::GROUP_WORK_S);
+    };
+    let text = v.to_string_lossy();
+    match text.trim().parse::<f64>() {
+        Ok(s) if s.is_finite() && s >= 0.0 => Ok(s),
+        _ => Err(Error::Usage(format!(
+            "{COMMIT_EVERY_S}=`{text}` is not a number of seconds ≥ 0 (the processing time after which batch makes staged results durable; 0 commits each recording alone)"
+        ))),
+    }
 }
 
 /// The archive and OUT resolved, refusing either inside the other.
@@ -362,6 +387,7 @@ fn run_items(
     selection: &str,
     opts: &BatchOptions,
     jobs: usize,
+    commit_every_s: f64,
 ) -> Vec<RecordingReport> {
     let bytes: u64 = items
         .iter()
@@ -372,6 +398,10 @@ fn run_items(
     let reports: Vec<Mutex<Option<RecordingReport>>> =
         items.iter().map(|_| Mutex::new(None)).collect();
     let next = AtomicUsize::new(0);
+    let pending = Mutex::new(Group::default());
+    // Opened before any results are written (its `syncfs` reports errors
+    // from then on).
+    let syncer = stage::Syncer::new(&opts.out);
     let ctx = Ctx {
         items,
         engine,
@@ -380,12 +410,18 @@ fn run_items(
         bar: &bar,
         reports: &reports,
         next: &next,
+        pending: &pending,
+        syncer: &syncer,
+        commit_every_s,
     };
     rayon::scope(|s| {
         for _ in 0..jobs.max(1) {
             spawn_next(s, &ctx);
         }
     });
+    // The last, partial group.
+    let rest = std::mem::take(&mut *pending.lock().unwrap_or_else(|p| p.into_inner()));
+    ctx.commit(rest);
     bar.finish();
     reports
         .into_iter()
@@ -403,6 +439,85 @@ struct Ctx<'a> {
     bar: &'a ArchiveBar,
     reports: &'a [Mutex<Option<RecordingReport>>],
     next: &'a AtomicUsize,
+    /// Staged results waiting to be committed together.
+    pending: &'a Mutex<Group>,
+    /// How they are made durable.
+    syncer: &'a stage::Syncer,
+    /// The processing time at which a group is committed, s.
+    commit_every_s: f64,
+}
+
+/// Recordings staged and not yet committed ([`stage::commit`]).
+#[derive(Default)]
+struct Group {
+    /// Item index, its report (done, if the commit succeeds), its results.
+    staged: Vec<(usize, RecordingReport, stage::Staged)>,
+    /// Their processing time, s: what a crash now would cost.
+    work_s: f64,
+}
+
+impl Ctx<'_> {
+    /// Records a recording's final report.
+    fn finish(&self, i: usize, report: RecordingReport) {
+        self.bar.one_finished(&report, self.opts.quiet);
+        *self.reports[i].lock().unwrap_or_else(|p| p.into_inner()) = Some(report);
+    }
+
+    /// Adds staged results to the pending group, and commits the group
+    /// once it holds `commit_every_s` of work or
+    /// [`stage::GROUP_RECORDINGS`] recordings.
+    fn stage(&self, i: usize, report: RecordingReport, staged: stage::Staged) {
+        let full = {
+            let mut group = self.pending.lock().unwrap_or_else(|p| p.into_inner());
+            group.work_s += report.seconds;
+            group.staged.push((i, report, staged));
+            let full = group.work_s >= self.commit_every_s
+                || group.staged.len() >= stage::GROUP_RECORDINGS;
+            full.then(|| std::mem::take(&mut *group))
+        };
+        if let Some(group) = full {
+            self.commit(group);
+        }
+    }
+
+    /// Commits a group (outside the lock: the other tasks keep processing)
+    /// and records each recording's outcome.
+    fn commit(&self, group: Group) {
+        if group.staged.is_empty() {
+            return;
+        }
+        let (meta, staged): (Vec<_>, Vec<_>) = group
+            .staged
+            .into_iter()
+            .map(|(i, report, staged)| ((i, report), staged))
+            .unzip();
+        let targets: Vec<PathBuf> = staged.iter().map(|s| s.target().to_path_buf()).collect();
+        let outcomes = catch_unwind(AssertUnwindSafe(|| stage::commit(self.syncer, staged)))
+            .unwrap_or_else(|panic| {
+                let what = panic_text(&*panic);
+                let failed = |path: &PathBuf| Error::Output {
+                    path: path.clone(),
+                    reason: format!("internal error (please report): {what}"),
+                };
+                targets.iter().map(|t| Err(failed(t))).collect()
+            });
+        for ((i, mut report), outcome) in meta.into_iter().zip(outcomes) {
+            if let Err(e) = outcome {
+                report.status = Status::Failed;
+                report.reason = Some(e.to_string());
+            }
+            self.finish(i, report);
+        }
+    }
+}
+
+/// The message of a caught panic.
+fn panic_text(panic: &(dyn std::any::Any + Send)) -> String {
+    panic
+        .downcast_ref::<&str>()
+        .map(|s| s.to_string())
+        .or_else(|| panic.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "unknown panic".into())
 }
 
 /// Spawns a task for the next item; the task spawns its successor when it
@@ -415,40 +530,39 @@ fn spawn_next<'s>(s: &rayon::Scope<'s>, ctx: &'s Ctx<'s>) {
         return;
     }
     s.spawn(move |s| {
-        let report = run_one(&ctx.items[i], ctx);
-        ctx.bar.one_finished(&report, ctx.opts.quiet);
-        *ctx.reports[i].lock().unwrap_or_else(|p| p.into_inner()) = Some(report);
+        match run_one(&ctx.items[i], ctx) {
+            (report, None) => ctx.finish(i, report),
+            (report, Some(staged)) => ctx.stage(i, report, staged),
+        }
         spawn_next(s, ctx);
     });
 }
 
-/// One recording: skip, process, or fail, never panic.
-fn run_one(item: &Item, ctx: &Ctx<'_>) -> RecordingReport {
+/// One recording: skip, process, or fail, never panic. Processed results
+/// come back staged, with the report they get once committed.
+fn run_one(item: &Item, ctx: &Ctx<'_>) -> (RecordingReport, Option<stage::Staged>) {
     let start = Instant::now();
-    let (status, reason, bytes) = match &item.inputs {
-        Err(reason) => (Status::Failed, Some(reason.clone()), 0),
+    let (status, reason, bytes, staged) = match &item.inputs {
+        Err(reason) => (Status::Failed, Some(reason.clone()), 0, None),
         Ok(inputs) => {
             let bytes = inputs.bytes();
             let outcome = catch_unwind(AssertUnwindSafe(|| process_one(item, inputs.clone(), ctx)));
             match outcome {
-                Ok(Ok(status)) => (status, None, bytes),
-                Ok(Err(e)) => (Status::Failed, Some(e.to_string()), bytes),
+                Ok(Ok(None)) => (Status::Skipped, None, bytes, None),
+                Ok(Ok(Some(staged))) => (Status::Done, None, bytes, Some(staged)),
+                Ok(Err(e)) => (Status::Failed, Some(e.to_string()), bytes, None),
                 Err(panic) => {
-                    let what = panic
-                        .downcast_ref::<&str>()
-                        .map(|s| s.to_string())
-                        .or_else(|| panic.downcast_ref::<String>().cloned())
-                        .unwrap_or_else(|| "unknown panic".into());
                     let reason = format!(
-                        "{}: internal error (please report): {what}",
-                        item.manifest.display()
+                        "{}: internal error (please report): {}",
+                        item.manifest.display(),
+                        panic_text(&*panic)
                     );
-                    (Status::Failed, Some(reason), bytes)
+                    (Status::Failed, Some(reason), bytes, None)
                 }
             }
         }
     };
-    RecordingReport {
+    let report = RecordingReport {
         recording: item.found.relative(),
         manifest: item.manifest.clone(),
         results: item.results.clone(),
@@ -456,10 +570,12 @@ fn run_one(item: &Item, ctx: &Ctx<'_>) -> RecordingReport {
         reason,
         bytes,
         seconds: start.elapsed().as_secs_f64(),
-    }
+    };
+    (report, staged)
 }
 
-fn process_one(item: &Item, mut inputs: Inputs, ctx: &Ctx<'_>) -> Result<Status> {
+/// Skips the recording (`None`) or processes it and stages its results.
+fn process_one(item: &Item, mut inputs: Inputs, ctx: &Ctx<'_>) -> Result<Option<stage::Staged>> {
     let stored = Identity::load(&item.results);
     if ctx.opts.rehash {
         inputs.rehash()?;
@@ -472,13 +588,13 @@ fn process_one(item: &Item, mut inputs: Inputs, ctx: &Ctx<'_>) -> Result<Status>
             // without --rehash recognises the results again.
             stage::refresh_identity(&item.results, &inputs.identity)?;
         }
-        return Ok(Status::Skipped);
+        return Ok(None);
     }
     let recording = Recording::open(&item.manifest)?;
     let results = process(&recording, ctx.engine, ctx.selection, &Progress::hidden())?;
     drop(recording);
-    stage::write(&item.results, &results, &inputs.identity, &ctx.opts.output)?;
-    Ok(Status::Done)
+    let staged = stage::prepare(&item.results, &results, &inputs.identity, &ctx.opts.output)?;
+    Ok(Some(staged))
 }
 
 /// The archive-wide progress bar on stderr (a terminal only): bytes,
@@ -578,4 +694,29 @@ pub fn merge(out: &Path) -> Result<MergeReport> {
         rows: table.csv.lines().count().saturating_sub(1),
         unreadable: table.unreadable,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn commit_every_s_reads_its_variable_and_refuses_bad_values() {
+        let with = |v: Option<&str>| {
+            commit_every_s(|k| {
+                assert_eq!(k, COMMIT_EVERY_S);
+                v.map(OsString::from)
+            })
+        };
+        assert_eq!(with(None).unwrap(), stage::GROUP_WORK_S);
+        assert_eq!(with(Some("0")).unwrap(), 0.0);
+        assert_eq!(with(Some(" 2.5 ")).unwrap(), 2.5);
+        for bad in ["-1", "soon", "", "inf", "NaN"] {
+            let e = with(Some(bad)).unwrap_err().to_string();
+            assert!(
+                e.contains(COMMIT_EVERY_S) && e.contains(&format!("`{bad}`")),
+                "{e}"
+            );
+        }
+    }
 }

@@ -661,6 +661,9 @@ fn a_kill_9_mid_batch_then_a_rerun_gives_the_clean_results() {
         .arg("-o")
         .arg(&out)
         .args(["--backend", "cpu", "--jobs", "1"])
+        // Each recording committed on its own, so the kill lands between
+        // commits (grouped commits: `grouped_commits_equal_one_by_one…`).
+        .env("SPINOFF_COMMIT_EVERY_S", "0")
         .stdout(Stdio::null())
         .stderr(Stdio::null())
         .spawn()
@@ -787,4 +790,91 @@ fn refuses_to_write_into_the_archive_and_odd_layouts_fail_alone() {
         stderr(&o)
     );
     assert_eq!(fs::read(out.join("loose/thesis.tex")).unwrap(), b"precious");
+}
+
+/// The same batch with `SPINOFF_COMMIT_EVERY_S` (and extra arguments).
+fn batch_committing(archive: &Path, out: &Path, every_s: &str, extra: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_spinoff"))
+        .args(["--quiet", "batch"])
+        .arg(archive)
+        .arg("-o")
+        .arg(out)
+        .args(["--backend", "cpu"])
+        .args(extra)
+        .env("SPINOFF_COMMIT_EVERY_S", every_s)
+        .output()
+        .unwrap()
+}
+
+/// Every file of a batch output but its report (which holds timings).
+fn results_files(out: &Path) -> BTreeMap<String, Vec<u8>> {
+    let mut f = files(out);
+    f.remove("batch.json");
+    // summary.json holds timings and paths; its numbers reach archive.csv,
+    // compared whole.
+    f.retain(|rel, _| !rel.ends_with("summary.json"));
+    f
+}
+
+#[test]
+fn grouped_commits_equal_one_by_one_and_a_crash_before_a_commit_is_redone() {
+    let root = tempfile::tempdir().unwrap();
+    let a = archive(root.path());
+    // One recording per commit, sequential, against one group of all six
+    // committed by whichever of 3 concurrent jobs fills it, and groups of
+    // a few.
+    let one_by_one = root.path().join("one");
+    let o = batch_committing(&a, &one_by_one, "0", &["--jobs", "1"]);
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    let want = results_files(&one_by_one);
+    assert_eq!(
+        want.keys().filter(|k| k.ends_with("identity.json")).count(),
+        RECORDINGS.len()
+    );
+    for (name, every_s, jobs) in [("grouped", "1000", "3"), ("few", "0.01", "2")] {
+        let out = root.path().join(name);
+        let o = batch_committing(&a, &out, every_s, &["--jobs", jobs]);
+        assert_eq!(code(&o), 0, "{}", stderr(&o));
+        assert_eq!(
+            statuses(&report(&out, "batch.json")),
+            all("done", &RECORDINGS)
+        );
+        assert_eq!(results_files(&out), want, "{name}");
+        assert!(hidden(&out).is_empty(), "{:?}", hidden(&out));
+    }
+
+    // A crash before a group's commit: its recordings are in hidden staging
+    // folders (made here as a staging write leaves them), the committed
+    // ones are in place. The re-run redoes exactly the uncommitted ones.
+    let out = root.path().join("grouped");
+    let uncommitted = ["2024/site-a/run2", "2025/run1"];
+    for rel in uncommitted {
+        let dir = out.join(rel);
+        let stage = dir.parent().unwrap().join(format!(
+            ".{}.tmp-4242-99",
+            dir.file_name().unwrap().to_string_lossy()
+        ));
+        fs::rename(&dir, &stage).unwrap();
+        fs::remove_file(stage.join("summary.json")).unwrap();
+    }
+    let o = batch_committing(&a, &out, "1000", &["--jobs", "2"]);
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    let mut st = all("skipped", &RECORDINGS);
+    for rel in uncommitted {
+        st.insert(rel.to_string(), "done".to_string());
+    }
+    assert_eq!(statuses(&report(&out, "batch.json")), st);
+    assert_eq!(results_files(&out), want);
+    assert!(hidden(&out).is_empty(), "{:?}", hidden(&out));
+
+    // A bad value is refused before anything is written.
+    let never = root.path().join("never");
+    let o = batch_committing(&a, &never, "soon", &[]);
+    assert_eq!(code(&o), 2, "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("SPINOFF_COMMIT_EVERY_S=`soon`"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!never.exists());
 }
