@@ -683,8 +683,8 @@ mod tests {
     fn memoised_kernels_are_the_direct_computation() {
         let bits = |f: FitNoise| [f.var_c.to_bits(), f.var_s.to_bits(), f.residual2.to_bits()];
         for _ in 0..2 {
-            for n in [4.0, 50.0, 50.5, 51.0, 255.0, 2000.0, 33333.3] {
-                let m = (n as f64).round() as usize;
+            for n in [4.0f64, 50.0, 50.5, 51.0, 255.0, 2000.0, 33333.3] {
+                let m = n.round() as usize;
                 for (m, offset) in [(m, 0.0), (m / 2 + 1, 0.25), (m / 2 + 1, 0.75)] {
                     assert_eq!(
                         bits(fit_noise(m, n, offset)),
