@@ -10,9 +10,9 @@
 //!   appear, synced in groups of recordings ([`stage`]'s module docs give
 //!   the order that makes this safe for resume). A group is committed once
 //!   it holds [`stage::GROUP_WORK_S`] of processing; the environment
-//!   variable `SPINOFF_COMMIT_EVERY_S` sets another bound (0: every
-//!   recording on its own, as slow as it is safe on a disk where a sync
-//!   costs little).
+//!   variable `SPINOFF_COMMIT_EVERY_S` sets another bound (0: each
+//!   recording committed on its own; a larger one risks more work to a
+//!   crash, never a partial result).
 //! - **Resumable**: a results folder whose `identity.json` matches the
 //!   recording's current [`Identity`] is skipped, so a re-run after a crash
 //!   does only what is missing and a re-run of a finished archive does
