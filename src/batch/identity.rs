@@ -32,7 +32,9 @@ pub use crate::identity::InputFile;
 pub const FILE: &str = "identity.json";
 
 /// Version of the identity's layout; a change makes every result stale.
-const FORMAT: u32 = 1;
+/// 2: the options record `--full` and the CSV choice (results written under
+/// format 1 hold full rows and every CSV, and are redone).
+const FORMAT: u32 = 2;
 
 /// What a recording's results were made from.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -54,8 +56,14 @@ pub struct Identity {
 pub struct ResultOptions {
     /// `reference`, `cpu/<simd path>` or `gpu/<adapter>/<driver>`.
     pub backend: String,
-    /// Whether `revolutions.csv` was written.
+    /// Whether the CSVs were asked for (not `--no-csv`).
     pub revolutions_csv: bool,
+    /// Whether the row CSVs were written whatever their size (`--csv`).
+    pub csv_always: bool,
+    /// The most rows a row CSV had when written by default.
+    pub csv_row_limit: usize,
+    /// Whether the `.npy` files hold the full rows (`--full`).
+    pub full: bool,
     /// Whether `tilt.svg` was written.
     pub plot: bool,
 }
@@ -66,6 +74,9 @@ impl ResultOptions {
         ResultOptions {
             backend: backend_key(engine),
             revolutions_csv: output.revolutions_csv,
+            csv_always: output.csv_always,
+            csv_row_limit: output.csv_row_limit,
+            full: output.full,
             plot: output.plot,
         }
     }

@@ -34,12 +34,19 @@ pub struct BatchArgs {
     /// recognises copies that did not).
     #[arg(long)]
     rehash: bool,
-    /// Skip the CSVs (revolutions.csv, pairs.csv, allan.csv; the .npy files
-    /// hold the same rows). Without it each row CSV is written only up to
-    /// 100000 rows, and the .npy files hold the lean rows (`spinoff process
-    /// --full --csv` writes the full ones).
-    #[arg(long)]
+    /// Skip every CSV, allan.csv included (the .npy files hold the same rows).
+    #[arg(long, conflicts_with = "csv")]
     no_csv: bool,
+    /// Write each recording's row CSVs (revolutions.csv, pairs.csv). Without
+    /// it a batch writes none of them, whatever their size: an archive's
+    /// results stay a small part of the archive (the .npy files hold the
+    /// same rows, archive.csv the per-recording means).
+    #[arg(long)]
+    csv: bool,
+    /// Write the full f64 rows in revolutions.npy and pairs.npy instead of
+    /// the lean ones (every column; as `spinoff process --full`).
+    #[arg(long)]
+    full: bool,
     /// Skip tilt.svg.
     #[arg(long)]
     no_plot: bool,
@@ -99,6 +106,11 @@ pub fn run(args: BatchArgs, quiet: bool) -> Result<()> {
         jobs,
         output: OutputOptions {
             revolutions_csv: !args.no_csv,
+            csv_always: args.csv,
+            // Row CSVs only with --csv (a batch prints no per-recording
+            // notes; summary.json's `outputs` says "skipped").
+            csv_row_limit: 0,
+            full: args.full,
             plot: !args.no_plot,
             // (batch syncs its results whatever this says: see batch::stage)
             durable: true,

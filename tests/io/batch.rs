@@ -91,6 +91,11 @@ fn batch(archive: &Path, out: &Path, extra: &[&str]) -> Output {
     if !extra.contains(&"--backend") {
         c.args(["--backend", "cpu"]);
     }
+    // The row CSVs too (a batch writes them only when asked): what these
+    // tests compare between runs.
+    if !extra.contains(&"--no-csv") {
+        c.arg("--csv");
+    }
     c.output().unwrap()
 }
 
@@ -283,7 +288,7 @@ fn reruns_skip_and_redo_exactly_what_changed() {
         .arg(&a)
         .arg("-o")
         .arg(&out)
-        .args(["--backend", "cpu"])
+        .args(["--backend", "cpu", "--csv"])
         .stderr(Stdio::null())
         .output()
         .unwrap();
@@ -481,7 +486,7 @@ fn batch_in_slurm(archive: &Path, out: &Path, extra: &[&str], env: &[(&str, &str
         .arg(archive)
         .arg("-o")
         .arg(out)
-        .args(["--backend", "cpu"])
+        .args(["--backend", "cpu", "--csv"])
         .args(extra);
     for (k, _) in std::env::vars_os() {
         if k.to_string_lossy().starts_with("SLURM_") {
@@ -660,7 +665,7 @@ fn a_kill_9_mid_batch_then_a_rerun_gives_the_clean_results() {
         .arg(&a)
         .arg("-o")
         .arg(&out)
-        .args(["--backend", "cpu", "--jobs", "1"])
+        .args(["--backend", "cpu", "--jobs", "1", "--csv"])
         // Each recording committed on its own, so the kill lands between
         // commits (grouped commits: `grouped_commits_equal_one_by_one…`).
         .env("SPINOFF_COMMIT_EVERY_S", "0")
@@ -877,4 +882,91 @@ fn grouped_commits_equal_one_by_one_and_a_crash_before_a_commit_is_redone() {
         stderr(&o)
     );
     assert!(!never.exists());
+}
+
+/// A batch writes lean rows and no row CSV unless asked (an archive's
+/// results stay a small part of it), says so in each summary.json, and a
+/// rerun with other output options redoes what it wrote.
+#[test]
+fn a_batch_is_lean_unless_asked_and_its_options_are_part_of_the_identity() {
+    let root = tempfile::tempdir().unwrap();
+    let a = archive(root.path());
+    let out = root.path().join("out");
+    let plain = |extra: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_spinoff"))
+            .args(["--quiet", "batch"])
+            .arg(&a)
+            .arg("-o")
+            .arg(&out)
+            .args(["--backend", "cpu"])
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let o = plain(&[]);
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    let written = files(&out);
+    let summaries: Vec<&String> = written
+        .keys()
+        .filter(|k| k.ends_with("/summary.json"))
+        .collect();
+    assert!(!summaries.is_empty());
+    assert!(
+        !written
+            .keys()
+            .any(|k| k.ends_with("/revolutions.csv") || k.ends_with("/pairs.csv")),
+        "{:?}",
+        written.keys().collect::<Vec<_>>()
+    );
+    // The npy header (a few hundred bytes of text after the magic) names the fields.
+    let header =
+        |bytes: &[u8]| String::from_utf8_lossy(&bytes[..4096.min(bytes.len())]).into_owned();
+    for k in written.keys().filter(|k| k.ends_with("/revolutions.npy")) {
+        assert!(
+            !header(&written[k]).contains("tilt_z_q0_urad"),
+            "{k} is not the lean row"
+        );
+    }
+    for k in &summaries {
+        let v: serde_json::Value = serde_json::from_slice(&written[*k]).unwrap();
+        assert_eq!(v["outputs"]["revolutions_csv"], "skipped", "{k}");
+        assert_eq!(v["outputs"]["csv_row_limit"], 0, "{k}");
+    }
+    // The same options again: nothing to do; --csv or --full: every recording redone.
+    assert!(
+        statuses(&report(&out, "batch.json"))
+            .values()
+            .all(|s| s == "done")
+    );
+    let o = plain(&[]);
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    assert!(
+        statuses(&report(&out, "batch.json"))
+            .values()
+            .all(|s| s == "skipped")
+    );
+    for extra in [&["--csv"][..], &["--csv", "--full"][..]] {
+        let o = plain(extra);
+        assert_eq!(code(&o), 0, "{}", stderr(&o));
+        assert!(
+            statuses(&report(&out, "batch.json"))
+                .values()
+                .all(|s| s == "done"),
+            "{extra:?}"
+        );
+    }
+    let written = files(&out);
+    assert_eq!(
+        written
+            .keys()
+            .filter(|k| k.ends_with("/revolutions.csv"))
+            .count(),
+        summaries.len()
+    );
+    for k in written.keys().filter(|k| k.ends_with("/revolutions.npy")) {
+        assert!(
+            header(&written[k]).contains("tilt_z_q0_urad"),
+            "{k} is not the full row"
+        );
+    }
 }
