@@ -60,10 +60,12 @@ pub const ONE_SIGMA: f64 = 0.682_689_492_137_085_9;
 /// factor `m` (allantools `autocorr_noise_id`, `dmax = 2`). `None` when the
 /// decimated series has fewer than 30 points.
 ///
-/// Two passes over x[::m] and no allocation: the first for the quadratic
-/// trend, the second for the lag-1 autocorrelations of the residual and of
-/// its first and second differences at once (each about its own mean, as
-/// Riley 2004 eq 2).
+/// The decimated series x[::m] (its first [`NOISE_ID_MAX_POINTS`]) is
+/// copied out when m > 1; then one pass for the quadratic trend, one for
+/// the residual, and one for the lag-1 autocorrelations of the residual and
+/// of its first and second differences at once (each about its own mean,
+/// as Riley 2004 eq 2). The sums run in [`ID_LANES`] independent lanes
+/// (vectorised; the same terms in another grouping than one running sum).
 pub fn noise_alpha(x: &[f64], m: usize) -> Option<i32> {
     let m = m.max(1);
     let n = x.len().div_ceil(m);
@@ -73,56 +75,56 @@ pub fn noise_alpha(x: &[f64], m: usize) -> Option<i32> {
     // At most the first 2¹⁶ decimated points: ρ's standard error is then
     // ≤ 1/√65536 ≈ 0.004, far inside the 0.25 spacing of the decision
     // levels; below that length (every test against allantools) the
-    // result is allantools' exactly.
+    // series is allantools' own.
     let n = n.min(NOISE_ID_MAX_POINTS);
-    let (b0, b1, b2, c, s2) = quadratic_fit(x, m, n);
-    let resid = |i: usize| {
-        let t = i as f64 - c;
-        x[i * m] - b0 - b1 * t - b2 * (t * t - s2)
+    let decimated: Vec<f64>;
+    let v = if m == 1 {
+        &x[..n]
+    } else {
+        decimated = x.iter().step_by(m).take(n).copied().collect();
+        &decimated[..]
     };
-    // The first two points by hand, then a branch-free loop over two
-    // interleaved sets of sums (even and odd i: half the add latency per
-    // point), merged at the end: the same sums in another grouping.
-    let mut acf = [Lag1::default(); 3];
-    let r0 = resid(0);
-    let r1v = resid(1);
-    let d0 = r1v - r0;
-    acf[0].push(r0);
-    acf[0].push(r1v);
-    acf[1].push(d0);
-    // i = 2: the second difference's first value.
-    let r = resid(2);
-    let d = r - r1v;
-    let first_dd = d - d0;
-    let (mut ha, mut hb) = ([Sums::default(); 3], [Sums::default(); 3]);
-    ha[0].add(r, r1v);
-    ha[1].add(d, d0);
-    ha[2].add_first(first_dd);
-    // The previous residual, first and second difference.
-    let mut prev = [r, d, first_dd];
-    let step = |i: usize, h: &mut [Sums; 3], prev: &mut [f64; 3]| {
-        let r = resid(i);
-        let d = r - prev[0];
-        let dd = d - prev[1];
-        h[0].add(r, prev[0]);
-        h[1].add(d, prev[1]);
-        h[2].add(dd, prev[2]);
-        *prev = [r, d, dd];
-    };
-    let mut i = 3;
-    while i + 1 < n {
-        step(i, &mut hb, &mut prev);
-        step(i + 1, &mut ha, &mut prev);
-        i += 2;
+    use super::octave::Isa;
+    match super::octave::isa() {
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: `isa()` returned Avx512 only after detecting avx512f, avx2 and fma.
+        Isa::Avx512 => unsafe { alpha_avx512(v) },
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: `isa()` returned Avx2 only after detecting avx2 and fma.
+        Isa::Avx2 => unsafe { alpha_avx2(v) },
+        Isa::Portable => alpha_of(v),
     }
-    if i < n {
-        step(i, &mut hb, &mut prev);
-    }
-    let half = [ha, hb];
-    for (k, a) in acf.iter_mut().enumerate() {
-        a.merge(&half[0][k], &half[1][k], first_dd, prev[k]);
-    }
-    for (d, a) in acf.iter().enumerate() {
+}
+
+/// [`alpha_of`] compiled for AVX-512 (the lanes in one register; no
+/// contraction into FMA, so the same numbers as the portable build).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx2,fma")]
+fn alpha_avx512(v: &[f64]) -> Option<i32> {
+    alpha_of(v)
+}
+
+/// [`alpha_of`] compiled for AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn alpha_avx2(v: &[f64]) -> Option<i32> {
+    alpha_of(v)
+}
+
+/// The identification of a series `v` (≥ 30 points): trend, residual,
+/// autocorrelations, decision.
+#[inline(always)]
+fn alpha_of(v: &[f64]) -> Option<i32> {
+    let (b0, b1, b2, c, s2) = quadratic_fit(v);
+    let resid: Vec<f64> = v
+        .iter()
+        .enumerate()
+        .map(|(i, &x)| {
+            let t = i as f64 - c;
+            x - b0 - b1 * t - b2 * (t * t - s2)
+        })
+        .collect();
+    for (d, a) in lag1_of_differences(&resid).iter().enumerate() {
         let rho = {
             let r = a.value();
             r / (1.0 + r)
@@ -136,7 +138,10 @@ pub fn noise_alpha(x: &[f64], m: usize) -> Option<i32> {
     None
 }
 
-/// Running sums for a lag-1 autocorrelation about the mean.
+/// Independent lanes of the noise identification's sums.
+const ID_LANES: usize = 8;
+
+/// Sums for a lag-1 autocorrelation about the mean of a series.
 #[derive(Clone, Copy, Default)]
 struct Lag1 {
     n: f64,
@@ -147,65 +152,7 @@ struct Lag1 {
     last: f64,
 }
 
-/// A part of [`Lag1`]'s sums without its first/last bookkeeping.
-#[derive(Clone, Copy, Default)]
-struct Sums {
-    n: f64,
-    sum: f64,
-    sum_sq: f64,
-    sum_lag: f64,
-}
-
-impl Sums {
-    /// Adds v, whose predecessor in the series was `prev`.
-    #[inline(always)]
-    fn add(&mut self, v: f64, prev: f64) {
-        self.n += 1.0;
-        self.sum += v;
-        self.sum_sq += v * v;
-        self.sum_lag += prev * v;
-    }
-
-    /// Adds the series' first value (no predecessor).
-    #[inline(always)]
-    fn add_first(&mut self, v: f64) {
-        self.n += 1.0;
-        self.sum += v;
-        self.sum_sq += v * v;
-    }
-}
-
 impl Lag1 {
-    fn push(&mut self, v: f64) {
-        if self.n == 0.0 {
-            self.first = v;
-        } else {
-            self.sum_lag += self.last * v;
-        }
-        self.n += 1.0;
-        self.sum += v;
-        self.sum_sq += v * v;
-        self.last = v;
-    }
-
-    /// Adds the interleaved parts `a`, `b` of the rest of the series, whose
-    /// first value is `first` (used when nothing was pushed before) and
-    /// last `last`.
-    fn merge(&mut self, a: &Sums, b: &Sums, first: f64, last: f64) {
-        let n = a.n + b.n;
-        if n == 0.0 {
-            return;
-        }
-        if self.n == 0.0 {
-            self.first = first;
-        }
-        self.n += n;
-        self.sum += a.sum + b.sum;
-        self.sum_sq += a.sum_sq + b.sum_sq;
-        self.sum_lag += a.sum_lag + b.sum_lag;
-        self.last = last;
-    }
-
     /// Σ(x_i − μ)(x_{i+1} − μ) / Σ(x_i − μ)², expanded (the residuals have
     /// a mean near 0, so nothing cancels).
     fn value(&self) -> f64 {
@@ -217,35 +164,129 @@ impl Lag1 {
     }
 }
 
-/// Least-squares quadratic in the index of x[::m] (n points), in orthogonal
-/// polynomials about the centre c: returns (b0, b1, b2, c, s2), the fit
-/// being b0 + b1·t + b2·(t² − s2) with t = i − c.
-fn quadratic_fit(x: &[f64], m: usize, n: usize) -> (f64, f64, f64, f64, f64) {
+/// Lanes of Σv, Σv², Σv·v_prev.
+#[derive(Clone, Copy)]
+struct LaneSums {
+    sum: [f64; ID_LANES],
+    sum_sq: [f64; ID_LANES],
+    sum_lag: [f64; ID_LANES],
+}
+
+impl LaneSums {
+    const ZERO: LaneSums = LaneSums {
+        sum: [0.0; ID_LANES],
+        sum_sq: [0.0; ID_LANES],
+        sum_lag: [0.0; ID_LANES],
+    };
+
+    #[inline(always)]
+    fn add(&mut self, l: usize, v: f64, prev: f64) {
+        self.sum[l] += v;
+        self.sum_sq[l] += v * v;
+        self.sum_lag[l] += v * prev;
+    }
+
+    /// The lanes summed, plus the head's (sum, sum_sq, sum_lag).
+    fn total(&self, head: (f64, f64, f64)) -> (f64, f64, f64) {
+        let t = |a: &[f64; ID_LANES]| a.iter().sum::<f64>();
+        (
+            head.0 + t(&self.sum),
+            head.1 + t(&self.sum_sq),
+            head.2 + t(&self.sum_lag),
+        )
+    }
+}
+
+/// The lag-1 sums of r (n ≥ 4 values), of d_i = r_i − r_{i−1} (i ≥ 1) and
+/// of dd_i = d_i − d_{i−1} (i ≥ 2). Positions 0–2 (where the differences
+/// start) by hand, then i ≥ 3 where all three series have a value and a
+/// predecessor: lanes over four shifted views of r, each d and dd formed
+/// from the same two values wherever it appears.
+#[inline(always)]
+fn lag1_of_differences(r: &[f64]) -> [Lag1; 3] {
+    let n = r.len();
+    assert!(n >= 4, "{n} points: the noise identification needs ≥ 4");
+    let (d1, d2) = (r[1] - r[0], r[2] - r[1]);
+    let dd2 = d2 - d1;
+    // Heads: (sum, sum_sq, sum_lag) over i ≤ 2 of each series.
+    let head = [
+        (
+            r[0] + r[1] + r[2],
+            r[0] * r[0] + r[1] * r[1] + r[2] * r[2],
+            r[1] * r[0] + r[2] * r[1],
+        ),
+        (d1 + d2, d1 * d1 + d2 * d2, d2 * d1),
+        (dd2, dd2 * dd2, 0.0),
+    ];
+    let mut acc = [LaneSums::ZERO; 3];
+    let body = n - 3;
+    let (r0, r1, r2, r3) = (&r[3..], &r[2..n - 1], &r[1..n - 2], &r[..n - 3]);
+    let lanes = body - body % ID_LANES;
+    let step = |acc: &mut [LaneSums; 3], l: usize, a: f64, b: f64, c: f64, d: f64| {
+        let (e0, e1, e2) = (a - b, b - c, c - d);
+        let (f0, f1) = (e0 - e1, e1 - e2);
+        acc[0].add(l, a, b);
+        acc[1].add(l, e0, e1);
+        acc[2].add(l, f0, f1);
+    };
+    for (((a, b), c), d) in r0[..lanes]
+        .chunks_exact(ID_LANES)
+        .zip(r1[..lanes].chunks_exact(ID_LANES))
+        .zip(r2[..lanes].chunks_exact(ID_LANES))
+        .zip(r3[..lanes].chunks_exact(ID_LANES))
+    {
+        for l in 0..ID_LANES {
+            step(&mut acc, l, a[l], b[l], c[l], d[l]);
+        }
+    }
+    for i in lanes..body {
+        step(&mut acc, 0, r0[i], r1[i], r2[i], r3[i]);
+    }
+    let last_d = r[n - 1] - r[n - 2];
+    let last_dd = last_d - (r[n - 2] - r[n - 3]);
+    let firsts = [r[0], d1, dd2];
+    let lasts = [r[n - 1], last_d, last_dd];
+    std::array::from_fn(|k| {
+        let (sum, sum_sq, sum_lag) = acc[k].total(head[k]);
+        Lag1 {
+            n: (n - k) as f64,
+            sum,
+            sum_sq,
+            sum_lag,
+            first: firsts[k],
+            last: lasts[k],
+        }
+    })
+}
+
+/// Least-squares quadratic in the index of `v`, in orthogonal polynomials
+/// about the centre c: returns (b0, b1, b2, c, s2), the fit being
+/// b0 + b1·t + b2·(t² − s2) with t = i − c (sums in [`ID_LANES`] lanes).
+#[inline(always)]
+fn quadratic_fit(v: &[f64]) -> (f64, f64, f64, f64, f64) {
+    let n = v.len();
     let c = (n as f64 - 1.0) / 2.0;
     let s2 = (n as f64 * n as f64 - 1.0) / 12.0;
-    // Two interleaved sets of sums (half the add latency per point).
-    let mut acc = [[0.0f64; 5]; 2];
-    let term = |i: usize, a: &mut [f64; 5]| {
-        let v = x[i * m];
+    let mut acc = [[0.0f64; ID_LANES]; 5];
+    let term = |acc: &mut [[f64; ID_LANES]; 5], l: usize, i: usize, x: f64| {
         let t = i as f64 - c;
         let p2 = t * t - s2;
-        a[0] += v;
-        a[1] += v * t;
-        a[2] += t * t;
-        a[3] += v * p2;
-        a[4] += p2 * p2;
+        acc[0][l] += x;
+        acc[1][l] += x * t;
+        acc[2][l] += t * t;
+        acc[3][l] += x * p2;
+        acc[4][l] += p2 * p2;
     };
-    let mut i = 0;
-    while i + 1 < n {
-        let [e, o] = &mut acc;
-        term(i, e);
-        term(i + 1, o);
-        i += 2;
+    let lanes = n - n % ID_LANES;
+    for (q, w) in v[..lanes].chunks_exact(ID_LANES).enumerate() {
+        for l in 0..ID_LANES {
+            term(&mut acc, l, q * ID_LANES + l, w[l]);
+        }
     }
-    if i < n {
-        term(i, &mut acc[0]);
+    for (i, &x) in v.iter().enumerate().skip(lanes) {
+        term(&mut acc, 0, i, x);
     }
-    let [a0, a1, n1, a2, n2]: [f64; 5] = std::array::from_fn(|k| acc[0][k] + acc[1][k]);
+    let [a0, a1, n1, a2, n2]: [f64; 5] = std::array::from_fn(|k| acc[k].iter().sum());
     let b0 = a0 / n as f64;
     let b1 = if n1 > 0.0 { a1 / n1 } else { 0.0 };
     let b2 = if n2 > 0.0 { a2 / n2 } else { 0.0 };
@@ -524,41 +565,87 @@ impl Chi2Table {
     }
 }
 
-/// The χ² quantile: x with P(χ²_k ≤ x) = p, for real k > 0.
+/// The χ² quantile: x with P(χ²_k ≤ x) = p, for real k > 0 (0 at p ≤ 0,
+/// ∞ at p ≥ 1, NaN for a NaN argument or k ≤ 0).
 ///
-/// Wilson–Hilferty start, then Newton on the regularised incomplete gamma
-/// function (relative accuracy ~1e-12); above k = 10⁶ Wilson–Hilferty
-/// alone (its relative error there is below 1e-9).
+/// Safeguarded Newton from the Wilson–Hilferty start, on the logarithm of
+/// the tail that p is in: ln P(k/2, x/2) − ln p in u = ln x below the
+/// median (for small x, P ∝ x^(k/2): linear in u), ln Q(k/2, x/2) − ln(1−p)
+/// in x above it (Q ∝ x^(k/2−1) e^(−x/2): nearly linear in x), Q from its
+/// own continued fraction so that the upper tail keeps its relative
+/// accuracy. Every evaluation narrows a bracket [lo, hi] of the root (the
+/// CDF is increasing), and a step that would leave the bracket, or is not
+/// finite, is replaced by bisection (geometric where both ends are
+/// positive and finite, else a factor 4 towards the open end): the result
+/// is always inside the bracket, so quantiles are monotone in p and the
+/// two ends of an interval never cross. Stops when a step is ≤ 4ε
+/// relative, or the bracket is that narrow.
 pub fn chi2_ppf(p: f64, k: f64) -> f64 {
-    let z = normal_ppf(p);
-    let h = 2.0 / (9.0 * k);
-    let mut x = k * (1.0 - h + z * h.sqrt()).powi(3);
-    if k > 1e6 {
-        return x;
+    if p.is_nan() || k.is_nan() || k <= 0.0 {
+        return f64::NAN;
     }
-    if x.is_nan() || x <= 0.0 {
-        x = k * 0.01;
+    if p <= 0.0 {
+        return 0.0;
+    }
+    if p >= 1.0 {
+        return f64::INFINITY;
     }
     let a = k / 2.0;
     let lg = ln_gamma(a);
-    // Newton converges quadratically from Wilson–Hilferty's start (~1e-4
-    // relative at k = 1, ≤ 1e-7 above k = 1000): 6 steps are ample, and one
-    // suffices above k = 1000 (where each step's P(a, x) costs O(√k)).
-    let steps = if k > 1000.0 { 1 } else { 6 };
-    for _ in 0..steps {
-        let y = x / 2.0;
-        let f = gamma_p(a, y) - p;
-        // d/dx P(a, x/2) = (x/2)^(a−1) e^(−x/2) / (2 Γ(a)).
-        let dens = ((a - 1.0) * y.ln() - y - lg).exp() / 2.0;
-        if dens <= 0.0 || !dens.is_finite() {
-            break;
+    let lower = p <= 0.5;
+    let target = if lower { p.ln() } else { (1.0 - p).ln() };
+    // ln of the density of χ²_k at x, d/dx P(a, x/2) = (x/2)^(a−1) e^(−x/2) / (2Γ(a)).
+    let ln_dens = |x: f64| (a - 1.0) * (x / 2.0).ln() - x / 2.0 - lg - LN_2;
+    // The residual h and its derivative in the variable Newton steps in
+    // (u = ln x below the median, x above it).
+    let residual = |x: f64| -> (f64, f64) {
+        let (pl, ql) = ln_gamma_pq(a, x / 2.0, lg);
+        if lower {
+            (pl - target, (ln_dens(x) + x.ln() - pl).exp())
+        } else {
+            (ql - target, -(ln_dens(x) - ql).exp())
         }
-        let mut step = f / dens;
-        if step > 0.9 * x {
-            step = 0.9 * x;
+    };
+    let z = normal_ppf(p);
+    let h = 2.0 / (9.0 * k);
+    let wh = k * (1.0 - h + z * h.sqrt()).powi(3);
+    let mut x = if wh.is_finite() && wh > 0.0 {
+        wh
+    } else {
+        // Wilson–Hilferty fails only deep in the lower tail at small k,
+        // where P(a, y) ≈ y^a / Γ(a+1): x = 2 (p Γ(a+1))^(1/a).
+        2.0 * ((p.ln() + ln_gamma(a + 1.0)) / a).exp()
+    };
+    let (mut lo, mut hi) = (0.0f64, f64::INFINITY);
+    for _ in 0..200 {
+        let (f, df) = residual(x);
+        if f == 0.0 {
+            return x;
         }
-        x -= step;
-        if step.abs() <= 1e-13 * x {
+        // h increases with x below the median and decreases above it.
+        if (f < 0.0) == lower {
+            lo = x;
+        } else {
+            hi = x;
+        }
+        let newton = if lower {
+            x * (-f / df).exp()
+        } else {
+            x - f / df
+        };
+        let next = if newton.is_finite() && newton > lo && newton < hi {
+            newton
+        } else if lo > 0.0 && hi.is_finite() {
+            (lo * hi).sqrt()
+        } else if hi.is_finite() {
+            hi / 4.0
+        } else {
+            lo * 4.0
+        };
+        let done = (next - x).abs() <= 4.0 * f64::EPSILON * x
+            || (hi.is_finite() && hi - lo <= 4.0 * f64::EPSILON * hi);
+        x = next;
+        if done {
             break;
         }
     }
@@ -616,13 +703,15 @@ pub fn normal_ppf(p: f64) -> f64 {
     if p > 0.5 { -x } else { x }
 }
 
-/// Complementary error function (W. J. Cody's rational approximations via
-/// the incomplete gamma function: erfc(x) = Q(1/2, x²) for x ≥ 0).
+/// Complementary error function: erfc(x) = Q(1/2, x²) for x ≥ 0, from the
+/// continued fraction in the tail (relative accuracy kept there).
 fn erfc(x: f64) -> f64 {
     if x < 0.0 {
         2.0 - erfc(-x)
     } else {
-        1.0 - gamma_p(0.5, x * x)
+        // ln Γ(1/2) = ln √π.
+        const LN_SQRT_PI: f64 = 0.572_364_942_924_700_1;
+        ln_gamma_pq(0.5, x * x, LN_SQRT_PI).1.exp()
     }
 }
 
@@ -652,13 +741,22 @@ pub fn ln_gamma(x: f64) -> f64 {
     0.5 * (2.0 * std::f64::consts::PI).ln() + (x + 0.5) * t.ln() - t + a.ln()
 }
 
-/// The regularised lower incomplete gamma function P(a, x) (series below
-/// x < a + 1, Lentz continued fraction above; Numerical Recipes §6.2).
+/// The regularised lower incomplete gamma function P(a, x).
 pub fn gamma_p(a: f64, x: f64) -> f64 {
+    ln_gamma_pq(a, x, ln_gamma(a)).0.exp()
+}
+
+/// (ln P(a, x), ln Q(a, x)), Q = 1 − P, given lg = ln Γ(a): the series
+/// below x < a + 1 gives P, the Lentz continued fraction above gives Q
+/// (Numerical Recipes §6.2), each to a few ε relative, and the other is
+/// formed as ln(1 − ·) of it (`ln_1p`, no cancellation where it is small).
+pub fn ln_gamma_pq(a: f64, x: f64, lg: f64) -> (f64, f64) {
     if x <= 0.0 {
-        return 0.0;
+        return (f64::NEG_INFINITY, 0.0);
     }
-    let lg = ln_gamma(a);
+    if x.is_infinite() {
+        return (0.0, f64::NEG_INFINITY);
+    }
     if x < a + 1.0 {
         let mut sum = 1.0 / a;
         let mut term = sum;
@@ -671,7 +769,8 @@ pub fn gamma_p(a: f64, x: f64) -> f64 {
                 break;
             }
         }
-        (sum.ln() - x + a * x.ln() - lg).exp()
+        let lp = sum.ln() - x + a * x.ln() - lg;
+        (lp, (-lp.exp()).ln_1p())
     } else {
         let tiny = 1e-300;
         let mut b = x + 1.0 - a;
@@ -696,7 +795,8 @@ pub fn gamma_p(a: f64, x: f64) -> f64 {
                 break;
             }
         }
-        1.0 - (-x + a * x.ln() - lg).exp() * h
+        let lq = -x + a * x.ln() - lg + h.ln();
+        ((-lq.exp()).ln_1p(), lq)
     }
 }
 
@@ -759,6 +859,116 @@ mod tests {
             interval(2.0, 0.5, ONE_SIGMA),
             interval_exact(2.0, 0.5, ONE_SIGMA)
         );
+    }
+
+    /// The quantile at the extremes the old Newton lost (its step ran off
+    /// in the upper tail: `interval(σ, 722.5, 0.9973)` came back with its
+    /// ends crossed), against mpmath (40 digits: findroot on its
+    /// regularised incomplete gamma), printed to 17 digits. (scipy's
+    /// chi2.ppf is 4.7e-12 off at k = 10⁶, p = 10⁻⁶.) Our error is that of
+    /// ln P: its terms (a·ln(x/2) ≈ 7·10⁶ at k = 10⁶) carry ~1.5e-9
+    /// absolute, divided by the tail's log-slope x·f/P ≥ 3·10³ there: 5e-13
+    /// relative on x, less at smaller k; 1e-12 holds it and fails a bracket
+    /// end returned early (≥ 1e-9 off).
+    #[test]
+    fn chi2_quantiles_match_mpmath_in_the_tails() {
+        let cases = [
+            (0.00135, 722.5, 6.137_750_707_395_961_6e2),
+            (0.99865, 722.5, 8.418_874_450_342_863_7e2),
+            (1e-6, 1.0, 1.570_796_326_795_718_9e-12),
+            (1.0 - 1e-6, 1.0, 2.392_812_697_687_946_9e1),
+            (1e-6, 1e6, 9.932_920_337_373_913e5),
+            (1.0 - 1e-6, 1e6, 1.006_736_759_636_282_3e6),
+            (1e-6, 0.5, 1.349_939_578_622_345_8e-24),
+            (0.5, 3.0, 2.365_973_884_375_338_3),
+        ];
+        for (p, k, want) in cases {
+            let got = chi2_ppf(p, k);
+            assert!(
+                ((got - want) / want).abs() < 1e-12,
+                "chi2_ppf({p}, {k}) = {got:e}, mpmath {want:e}"
+            );
+        }
+        let (lo, hi) = interval(1.0, 722.5, 0.9973);
+        assert!(lo < 1.0 && 1.0 < hi, "({lo}, {hi})");
+    }
+
+    /// Over edf 0.5 and 1…10⁶ (log-spaced, plus the values above) and
+    /// p 10⁻⁶…1 − 10⁻⁶: every quantile is finite and positive, strictly
+    /// increasing in p, and inverts the CDF: the tail t = min(p, 1 − p) it
+    /// was solved in, evaluated at the returned x, is t to within
+    /// - the resolution of x: the stop rule leaves ≤ 4ε relative on x, which
+    ///   moves the tail by x·f(x)/t · 4ε relative (f the density); 8ε taken;
+    /// - the tail's own evaluation: ln t is −x/2 + a·ln(x/2) − ln Γ(a) + ln S
+    ///   (a = k/2, S the series or continued fraction), each term rounded to
+    ///   ε of its size and S summed over ≤ 100 + 20√a terms of ε each:
+    ///   16ε·(1 + x/2 + a|ln(x/2)| + |ln Γ(a)| + 100 + 20√a).
+    ///
+    /// And every interval at these edf and levels has lo < hi.
+    #[test]
+    fn chi2_quantiles_invert_the_cdf_over_a_grid() {
+        let mut ks: Vec<f64> = vec![0.5, 2.5, 37.3, 722.5];
+        ks.extend((0..=36).map(|i| 10f64.powf(i as f64 / 6.0)));
+        let ps = [
+            1e-6,
+            1e-5,
+            1e-4,
+            1e-3,
+            0.00135,
+            0.01,
+            0.05,
+            0.158_655_253_931_457,
+            0.3,
+            0.5,
+            0.7,
+            0.841_344_746_068_543,
+            0.95,
+            0.99,
+            0.99865,
+            0.999,
+            0.9999,
+            1.0 - 1e-5,
+            1.0 - 1e-6,
+        ];
+        let eps = f64::EPSILON;
+        let mut worst = 0.0f64;
+        for &k in &ks {
+            let a = k / 2.0;
+            let lg = ln_gamma(a);
+            let mut last = 0.0;
+            for &p in &ps {
+                let x = chi2_ppf(p, k);
+                assert!(x.is_finite() && x > 0.0, "chi2_ppf({p}, {k}) = {x}");
+                assert!(x > last, "not increasing at k = {k}, p = {p}: {x} ≤ {last}");
+                last = x;
+                let (lp, lq) = ln_gamma_pq(a, x / 2.0, lg);
+                let (t, got) = if p <= 0.5 {
+                    (p, lp.exp())
+                } else {
+                    (1.0 - p, lq.exp())
+                };
+                let y = x / 2.0;
+                let dens = ((a - 1.0) * y.ln() - y - lg).exp() / 2.0;
+                let tol = 8.0 * eps * x * dens / t
+                    + 16.0
+                        * eps
+                        * (1.0 + y + a * y.ln().abs() + lg.abs() + 100.0 + 20.0 * a.sqrt());
+                let err = ((got - t) / t).abs();
+                worst = worst.max(err / tol);
+                assert!(
+                    err <= tol,
+                    "k = {k}, p = {p}: tail {got:e} vs {t:e} (tol {tol:e})"
+                );
+            }
+            for ci in [0.1, 0.5, ONE_SIGMA, 0.9, 0.95, 0.9973, 0.999_999] {
+                let (lo, hi) = interval(1.0, k, ci);
+                assert!(
+                    0.0 < lo && lo < hi && hi.is_finite(),
+                    "k = {k}, ci = {ci}: ({lo}, {hi})"
+                );
+            }
+        }
+        eprintln!("χ² quantiles: worst error / tolerance {worst:.2}");
     }
 
     #[test]

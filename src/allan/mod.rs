@@ -181,21 +181,42 @@ pub fn curve(x: &[f64], tau0_s: f64, kind: Kind, taus: Taus) -> Result<Curve, To
     Ok(assemble(kind, tau0_s, n, &ms, &sums, &bounds, alphas))
 }
 
+/// Why [`curve_f32_angle`] gave no curve.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum F32AngleRefusal {
+    /// Too few samples for a single τ (or `Taus::All`, which this path
+    /// does not serve).
+    TooShort(TooShort),
+    /// NaN or ±∞ samples: no deviation across a gap.
+    NonFinite(series::NonFinite),
+}
+
 /// The overlapping Allan deviation at octave or decade τ straight from an
 /// f32 angle channel in its memory map (no phase series is built: the
 /// second differences of f32 values are exact in f64): `scale` converts a
-/// sample to rad. Memory beyond the output: 2¹⁶ f64 per τ for the noise
-/// identification. Same result as [`curve`] on the phase
-/// x[i] = (r[i] − r[0])·scale up to that phase's rounding.
-pub fn curve_f32_angle(r: &[f32], scale: f64, tau0_s: f64, taus: Taus) -> Result<Curve, TooShort> {
+/// sample to rad. Memory beyond the output: the decimated series of the
+/// noise identification (≤ [`edf::NOISE_ID_MAX_POINTS`] f64 per τ). Same
+/// result as [`curve`] on the phase x[i] = (r[i] − r[0])·scale up to that
+/// phase's rounding.
+///
+/// The samples are read once for the sums before anything checks them: a
+/// NaN or ±∞ sample makes the m = 1 sum (which every sample enters) NaN or
+/// +∞, while finite f32 samples cannot (|term| ≤ (4·f32::MAX)², times N,
+/// is far below f64::MAX); only then are they scanned, for the message.
+pub fn curve_f32_angle(
+    r: &[f32],
+    scale: f64,
+    tau0_s: f64,
+    taus: Taus,
+) -> Result<Curve, F32AngleRefusal> {
     let kind = Kind::Oadev;
     let n = r.len();
     let ms = factors(taus, n, kind);
     if ms.is_empty() || taus == Taus::All {
-        return Err(TooShort {
+        return Err(F32AngleRefusal::TooShort(TooShort {
             phase_points: n,
             needed: 3,
-        });
+        }));
     }
     let chunks = (rayon::current_num_threads() * 2).max(1);
     let len = n.div_ceil(chunks).max(1 << 16);
@@ -206,8 +227,21 @@ pub fn curve_f32_angle(r: &[f32], scale: f64, tau0_s: f64, taus: Taus) -> Result
     let mut sums = vec![0.0; ms.len()];
     for p in parts {
         for (s, v) in sums.iter_mut().zip(p) {
-            *s += v * scale * scale;
+            *s += v;
         }
+    }
+    // ms[0] = 1 (every factor list starts there), whose terms hold every sample.
+    if !sums[0].is_finite()
+        && let Some(first) = r.iter().position(|v| !v.is_finite())
+    {
+        let count = r.iter().filter(|v| !v.is_finite()).count();
+        return Err(F32AngleRefusal::NonFinite(series::NonFinite {
+            first,
+            count,
+        }));
+    }
+    for s in &mut sums {
+        *s *= scale * scale;
     }
     let alphas = f32_noise_alphas(r, scale, &ms);
     Ok(assemble(
@@ -222,29 +256,48 @@ pub fn curve_f32_angle(r: &[f32], scale: f64, tau0_s: f64, taus: Taus) -> Result
 }
 
 /// [`edf::noise_alpha`] at each factor of `ms` of the phase
-/// x[i] = (r[i] − r[0])·scale, reading the f32 samples: the decimated
-/// series x[::m] (its first [`edf::NOISE_ID_MAX_POINTS`]) is gathered once
-/// per m for the factors below the first whose decimation is complete, and
-/// the larger factors that are multiples of that one read every (m/m₀)-th
-/// point of its series instead of striding over the whole recording again
-/// (one cache miss per point at m ≥ 16). Same values as gathering each.
+/// x[i] = (r[i] − r[0])·scale, reading the f32 samples. The decimated
+/// series x[::m] (its first [`edf::NOISE_ID_MAX_POINTS`]) is built for the
+/// factors up to the first whose decimation is complete, each from the
+/// even points of the previous one where m/2 came before (x[::m][j] =
+/// x[::m/2][2j]: at octave τ only the second half of each is read from the
+/// recording, one cache line per point at m ≥ 16); the larger factors that
+/// are multiples of that last one read every (m/m₀)-th point of its series
+/// instead of striding over the whole recording again. Same values as
+/// gathering each.
 fn f32_noise_alphas(r: &[f32], scale: f64, ms: &[usize]) -> Vec<Option<i32>> {
     let n = r.len();
     let r0 = r[0] as f64;
-    let gather = |m: usize| -> Vec<f64> {
-        (0..n.div_ceil(m).min(edf::NOISE_ID_MAX_POINTS))
-            .map(|i| (r[i * m] as f64 - r0) * scale)
-            .collect()
-    };
-    let base = ms
-        .iter()
-        .copied()
-        .find(|&m| n.div_ceil(m) <= edf::NOISE_ID_MAX_POINTS);
-    let base_series = base.map(gather);
+    let cap = edf::NOISE_ID_MAX_POINTS;
+    let mut built: Vec<(usize, Vec<f64>)> = Vec::new();
+    for &m in ms {
+        let len = n.div_ceil(m).min(cap);
+        let mut v = Vec::with_capacity(len);
+        if m % 2 == 0
+            && let Some((_, half)) = built.iter().find(|(h, _)| 2 * h == m)
+        {
+            v.extend(half.iter().step_by(2).take(len));
+        }
+        v.extend((v.len()..len).map(|j| (r[j * m] as f64 - r0) * scale));
+        built.push((m, v));
+        if n.div_ceil(m) <= cap {
+            break;
+        }
+    }
+    let (base, base_series) = built.last().map(|(m, v)| (*m, v)).expect("ms is not empty");
+    let complete = n.div_ceil(base) <= cap;
     ms.par_iter()
-        .map(|&m| match (base, &base_series) {
-            (Some(b), Some(series)) if m >= b && m % b == 0 => edf::noise_alpha(series, m / b),
-            _ => edf::noise_alpha(&gather(m), 1),
+        .map(|&m| {
+            if let Some((_, v)) = built.iter().find(|(h, _)| *h == m) {
+                edf::noise_alpha(v, 1)
+            } else if complete && m % base == 0 {
+                edf::noise_alpha(base_series, m / base)
+            } else {
+                let v: Vec<f64> = (0..n.div_ceil(m).min(cap))
+                    .map(|j| (r[j * m] as f64 - r0) * scale)
+                    .collect();
+                edf::noise_alpha(&v, 1)
+            }
         })
         .collect()
 }
@@ -361,22 +414,20 @@ pub fn of_recording(
                 reason: format!("gyro `{}`: {reason}", entry.name),
             };
             let channel = recording.channel(g)?;
-            if let Some(r) = series::direct_f32_angle(&channel).filter(|_| kind == Kind::Oadev && taus != Taus::All) {
-                if let Some(first) = r.iter().position(|v| !v.is_finite()) {
-                    let count = r.iter().filter(|v| !v.is_finite()).count();
-                    return Err(bad(format!(
-                        "{count} non-finite sample(s), the first at index {first}: the Allan deviation is not defined across a gap (cut the recording there)"
-                    )));
-                }
-                let c = curve_f32_angle(r, channel.scale_to_rad, tau0, taus).map_err(|e| bad(e.to_string()))?;
-                return Ok(finish(entry, c, kind, None));
-            }
-            let x = series::phase_rad(&channel, fs).map_err(|nf| {
+            let non_finite = |nf: series::NonFinite| {
                 bad(format!(
                     "{} non-finite sample(s), the first at index {}: the Allan deviation is not defined across a gap (cut the recording there)",
                     nf.count, nf.first
                 ))
-            })?;
+            };
+            if let Some(r) = series::direct_f32_angle(&channel).filter(|_| kind == Kind::Oadev && taus != Taus::All) {
+                let c = curve_f32_angle(r, channel.scale_to_rad, tau0, taus).map_err(|e| match e {
+                    F32AngleRefusal::TooShort(t) => bad(t.to_string()),
+                    F32AngleRefusal::NonFinite(nf) => non_finite(nf),
+                })?;
+                return Ok(finish(entry, c, kind, None));
+            }
+            let x = series::phase_rad(&channel, fs).map_err(non_finite)?;
             let c = curve(&x, tau0, kind, taus).map_err(|e| bad(e.to_string()))?;
             let fitted_on = if kind == Kind::Mdev { Kind::Oadev } else { kind };
             let fit_curve = if fitted_on == kind {
@@ -430,6 +481,35 @@ fn finish(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The f32 path checks its samples only when the m = 1 sum is not
+    /// finite: a NaN, a +∞ or a −∞ anywhere (first sample, middle, last)
+    /// is found and counted, at octave and decade τ.
+    #[test]
+    fn f32_angle_path_refuses_non_finite_samples() {
+        let clean: Vec<f32> = (0..5000).map(|i| (i as f32 * 0.37).sin()).collect();
+        for (bad, at) in [
+            (f32::NAN, vec![0]),
+            (f32::INFINITY, vec![2500, 4000]),
+            (f32::NEG_INFINITY, vec![4999]),
+        ] {
+            let mut r = clean.clone();
+            for &i in &at {
+                r[i] = bad;
+            }
+            for taus in [Taus::Octave, Taus::Decade] {
+                assert_eq!(
+                    curve_f32_angle(&r, 1.0, 0.01, taus),
+                    Err(F32AngleRefusal::NonFinite(series::NonFinite {
+                        first: at[0],
+                        count: at.len()
+                    })),
+                    "{bad} at {at:?}, {taus:?}"
+                );
+            }
+        }
+        assert!(curve_f32_angle(&clean, 1.0, 0.01, Taus::Octave).is_ok());
+    }
 
     /// The f32 path reads the samples; the phase path rounds
     /// x = (r − r0)·scale once per sample (|x| ≤ 3 rad here, steps ~1e-3):

@@ -59,7 +59,7 @@ pub fn sum_of_squares(kind: Kind, x: &[f64], m: usize) -> f64 {
 /// The instruction set the sums run on, detected once per call of the
 /// public entry points (`is_x86_feature_detected!` caches its answer).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum Isa {
+pub(super) enum Isa {
     /// AVX-512F + FMA: the kernels compiled for 8-lane f64 vectors.
     #[cfg(target_arch = "x86_64")]
     Avx512,
@@ -70,7 +70,7 @@ enum Isa {
     Portable,
 }
 
-fn isa() -> Isa {
+pub(super) fn isa() -> Isa {
     #[cfg(target_arch = "x86_64")]
     {
         use std::arch::is_x86_feature_detected as has;
@@ -138,37 +138,6 @@ fn sum_sq_f64<const FMA: bool>(a: &[f64], b: &[f64], c: &[f64]) -> f64 {
     reduce(&acc) + tail
 }
 
-/// Σ (c − 2b + a)² over equal-length f32 slices, in f64. Each term is
-/// formed as `(c + a) − 2b` from the f32 values widened to f64: c + a is
-/// exact (two 24-bit significands within 2²⁹ of each other fit in 53 bits)
-/// and so is the subtraction of the exact 2b in the same case, so the
-/// second difference is the exact one for any angle record whose samples
-/// are not 2²⁹ apart in magnitude (otherwise it carries one or two
-/// roundings, ≤ 2ε relative, as the f64 path).
-#[inline(always)]
-fn sum_sq_f32<const FMA: bool>(a: &[f32], b: &[f32], c: &[f32]) -> f64 {
-    let t = a.len();
-    let (b, c) = (&b[..t], &c[..t]);
-    let body = t - t % LANES;
-    let mut acc = [0.0f64; LANES];
-    for ((a, b), c) in a[..body]
-        .chunks_exact(LANES)
-        .zip(b[..body].chunks_exact(LANES))
-        .zip(c[..body].chunks_exact(LANES))
-    {
-        for k in 0..LANES {
-            let d = (c[k] as f64 + a[k] as f64) - 2.0 * b[k] as f64;
-            acc[k] = mac::<FMA>(acc[k], d);
-        }
-    }
-    let mut tail = 0.0;
-    for ((a, b), c) in a[body..].iter().zip(&b[body..]).zip(&c[body..]) {
-        let d = (*c as f64 + *a as f64) - 2.0 * *b as f64;
-        tail = mac::<FMA>(tail, d);
-    }
-    reduce(&acc) + tail
-}
-
 /// A sample type and its kernel (a trait rather than a closure, so that the
 /// kernel is inlined into each `#[target_feature]` entry point and compiled
 /// with its features: through a closure it was called as a separate,
@@ -181,13 +150,6 @@ impl Sample for f64 {
     #[inline(always)]
     fn sum_sq<const FMA: bool>(a: &[f64], b: &[f64], c: &[f64]) -> f64 {
         sum_sq_f64::<FMA>(a, b, c)
-    }
-}
-
-impl Sample for f32 {
-    #[inline(always)]
-    fn sum_sq<const FMA: bool>(a: &[f32], b: &[f32], c: &[f32]) -> f64 {
-        sum_sq_f32::<FMA>(a, b, c)
     }
 }
 
@@ -276,7 +238,7 @@ fn many_f64_avx2(x: &[f64], ms: &[usize], lo: usize, hi: usize, block: usize) ->
 }
 
 /// [`overlapping_many`] over f32 samples: Σ (r[i+2m] − 2r[i+m] + r[i])² in
-/// f64 (see [`sum_sq_f32`] for when each term is exact). Blocks of 8192
+/// f64 (see [`ladder`] for when each term is exact). Blocks of 8192
 /// samples: the ≤ 24 windows one block reads (offsets 0, 2^k) take
 /// ≤ 800 KiB, inside a core's L2.
 pub fn overlapping_many_f32(r: &[f32], ms: &[usize], lo: usize, hi: usize) -> Vec<f64> {
@@ -291,144 +253,246 @@ fn overlapping_many_f32_isa(
     hi: usize,
     block: usize,
 ) -> Vec<f64> {
-    match isa {
-        #[cfg(target_arch = "x86_64")]
-        // SAFETY: `isa()` returned Avx512 only after detecting avx512f, avx2 and fma.
-        Isa::Avx512 => unsafe { many_f32_avx512(r, ms, lo, hi, block) },
-        #[cfg(target_arch = "x86_64")]
-        // SAFETY: `isa()` returned Avx2 only after detecting avx2 and fma.
-        Isa::Avx2 => unsafe { many_f32_avx2(r, ms, lo, hi, block) },
-        Isa::Portable => many_f32::<false, 4>(r, ms, lo, hi, block),
-    }
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx2,fma")]
-fn many_f32_avx512(r: &[f32], ms: &[usize], lo: usize, hi: usize, block: usize) -> Vec<f64> {
-    many_f32::<true, 8>(r, ms, lo, hi, block)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-fn many_f32_avx2(r: &[f32], ms: &[usize], lo: usize, hi: usize, block: usize) -> Vec<f64> {
-    many_f32::<true, 4>(r, ms, lo, hi, block)
-}
-
-/// Factors per octave group of [`octave_group`].
-const GROUP: usize = 8;
-
-/// The f32 sweep: runs of [`GROUP`] factors each twice the one before
-/// (octave τ), taken from the largest down, go through [`octave_group`]
-/// over the positions where all of the run have a term; the rest of each
-/// factor's terms, and factors outside such runs (decade τ, the smallest
-/// octaves), through the per-factor [`sweep`].
-#[inline(always)]
-fn many_f32<const FMA: bool, const V: usize>(
-    r: &[f32],
-    ms: &[usize],
-    lo: usize,
-    hi: usize,
-    block: usize,
-) -> Vec<f64> {
     let n = r.len();
+    let pieces = ladders(ms);
     let mut sums = vec![0.0; ms.len()];
-    let mut rest: Vec<usize> = Vec::new();
-    let mut j = ms.len();
-    while j > 0 {
-        let run = j >= GROUP && (j - GROUP..j - 1).all(|k| ms[k + 1] == 2 * ms[k]);
-        if !run {
-            rest.push(j - 1);
-            j -= 1;
-            continue;
-        }
-        let (m0, m_top) = (ms[j - GROUP], ms[j - 1]);
-        let end = n.saturating_sub(2 * m_top).min(hi);
-        if lo < end {
-            let g = octave_group::<FMA, V>(r, m0, lo, end, block);
-            for (k, v) in g.into_iter().enumerate() {
-                sums[j - GROUP + k] += v;
-            }
-        }
-        // Each factor's terms past `end` (and below `hi`).
-        let from = end.max(lo);
-        for k in j - GROUP..j {
-            let m = ms[k];
-            let t = n.saturating_sub(2 * m).min(hi);
-            if from < t {
-                sums[k] += sweep::<f32, FMA>(r, &[m], from, t, block)[0];
-            }
-        }
-        j -= GROUP;
-    }
-    rest.reverse();
-    let rest_ms: Vec<usize> = rest.iter().map(|&k| ms[k]).collect();
-    for (k, v) in rest
-        .into_iter()
-        .zip(sweep::<f32, FMA>(r, &rest_ms, lo, hi, block))
-    {
-        sums[k] += v;
-    }
-    sums
-}
-
-/// Σ_{i ∈ [lo, hi)} (r[i+2m] − 2r[i+m] + r[i])² at the [`GROUP`] factors
-/// m = m0·2^j at once (needs hi + 2^GROUP·m0 ≤ r.len()). One column of V
-/// positions reads r at offsets 0 and m0·2^k (k = 0…GROUP): the first
-/// differences e_k = r[i + m0·2^k] − r[i] (exact in f64 under the same
-/// condition as [`sum_sq_f32`]) give every second difference as
-/// e_{j+1} − 2e_j, exact too. So a term costs 2/GROUP conversions,
-/// 1/GROUP subtractions and two FMAs, against three conversions and four
-/// operations per factor; the GROUP accumulators stay in registers. The
-/// lanes are reduced every `block` positions (partial sums of ≤ block/V
-/// terms, as in [`sweep`]).
-#[inline(always)]
-fn octave_group<const FMA: bool, const V: usize>(
-    r: &[f32],
-    m0: usize,
-    lo: usize,
-    hi: usize,
-    block: usize,
-) -> [f64; GROUP] {
-    let top = m0 << GROUP;
-    assert!(hi + top <= r.len(), "group m0 = {m0} past the data");
-    let mut sums = [0.0f64; GROUP];
     let mut start = lo;
     while start < hi {
         let end = (start + block).min(hi);
-        let mut acc = [[0.0f64; V]; GROUP];
-        let mut i = start;
-        while i + V <= end {
-            let w0: &[f32; V] = r[i..i + V].try_into().expect("V samples");
-            let e = |off: usize| -> [f64; V] {
-                let w: &[f32; V] = r[i + off..i + off + V].try_into().expect("V samples");
-                std::array::from_fn(|l| w[l] as f64 - w0[l] as f64)
-            };
-            let mut prev = e(m0);
-            for (j, a) in acc.iter_mut().enumerate() {
-                let cur = e(m0 << (j + 1));
-                for l in 0..V {
-                    let d = cur[l] - 2.0 * prev[l];
-                    a[l] = mac::<FMA>(a[l], d);
+        for &(k0, count) in &pieces {
+            let m0 = ms[k0];
+            // Positions below `limit(j)` have a term at factor m0·2^j.
+            let limit = |j: usize| n.saturating_sub(2 * (m0 << j));
+            for c in (1..=count).rev() {
+                let from = if c == count {
+                    start
+                } else {
+                    start.max(limit(c))
+                };
+                let to = end.min(limit(c - 1));
+                if from < to {
+                    ladder_into(isa, r, m0, c, from, to, &mut sums[k0..k0 + c]);
                 }
-                prev = cur;
             }
-            i += V;
-        }
-        for (j, a) in acc.iter().enumerate() {
-            let mut s = 0.0;
-            for &v in a {
-                s += v;
-            }
-            let m = m0 << j;
-            for p in i..end {
-                let d = (r[p + 2 * m] as f64 + r[p] as f64) - 2.0 * r[p + m] as f64;
-                s = mac::<FMA>(s, d);
-            }
-            sums[j] += s;
         }
         start = end;
     }
     sums
+}
+
+/// Most factors one [`ladder`] serves: its accumulators, the widened base
+/// window, the two differences it carries and the constant −2 take ≤ 13
+/// vector registers (of 16 with AVX2, 32 with AVX-512).
+const GROUP: usize = 8;
+
+/// The runs of `ms` in which each factor is twice the one before, cut into
+/// pieces of at most [`GROUP`]: (index of the first factor, count). Octave
+/// τ are one run; decade τ are runs of three (1, 2, 4; 10, 20, 40; …).
+fn ladders(ms: &[usize]) -> Vec<(usize, usize)> {
+    let mut out = Vec::new();
+    let mut k = 0;
+    while k < ms.len() {
+        let mut c = 1;
+        while c < GROUP && k + c < ms.len() && ms[k + c] == 2 * ms[k + c - 1] {
+            c += 1;
+        }
+        out.push((k, c));
+        k += c;
+    }
+    out
+}
+
+/// Adds the `c` sums (1 ≤ c ≤ [`GROUP`]) of the ladder m0·2^j, j < c, over
+/// `[lo, hi)` to `out`, on `isa`'s kernel.
+fn ladder_into(isa: Isa, r: &[f32], m0: usize, c: usize, lo: usize, hi: usize, out: &mut [f64]) {
+    macro_rules! by_count {
+        ($($c:literal)*) => {
+            match c {
+                $($c => {
+                    for (o, v) in out.iter_mut().zip(ladder_on::<$c>(isa, r, m0, lo, hi)) {
+                        *o += v;
+                    }
+                })*
+                _ => unreachable!("a ladder has 1 to {GROUP} factors, not {c}"),
+            }
+        };
+    }
+    by_count!(1 2 3 4 5 6 7 8)
+}
+
+fn ladder_on<const C: usize>(isa: Isa, r: &[f32], m0: usize, lo: usize, hi: usize) -> [f64; C] {
+    match isa {
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: `isa()` returned Avx512 only after detecting avx512f, avx2 and fma.
+        Isa::Avx512 => unsafe { ladder_avx512::<C>(r, m0, lo, hi) },
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: `isa()` returned Avx2 only after detecting avx2 and fma.
+        Isa::Avx2 => unsafe { ladder_avx2::<C>(r, m0, lo, hi) },
+        Isa::Portable => ladder::<C>(r, m0, lo, hi),
+    }
+}
+
+/// The bound every ladder kernel asserts before it reads: positions
+/// `[lo, hi)` at offsets up to m0·2^C stay inside `r`.
+#[inline(always)]
+fn check_ladder(r: &[f32], m0: usize, c: usize, lo: usize, hi: usize) {
+    assert!(
+        lo <= hi && hi + (m0 << c) <= r.len(),
+        "ladder m0 = {m0}, {c} factors over [{lo}, {hi}) past {} samples",
+        r.len()
+    );
+}
+
+/// The scalar terms of a ladder at positions `[from, hi)` (the columns'
+/// remainder), added to the lane sums `lanes`.
+#[inline(always)]
+fn ladder_tail<const C: usize, const FMA: bool>(
+    r: &[f32],
+    m0: usize,
+    from: usize,
+    hi: usize,
+    lanes: [f64; C],
+) -> [f64; C] {
+    std::array::from_fn(|j| {
+        let m = m0 << j;
+        let mut s = lanes[j];
+        for p in from..hi {
+            let d = (r[p + 2 * m] as f64 + r[p] as f64) - 2.0 * r[p + m] as f64;
+            s = mac::<FMA>(s, d);
+        }
+        s
+    })
+}
+
+/// Pairwise sum of V lanes (V a power of two).
+#[inline(always)]
+fn lane_sum<const V: usize>(mut v: [f64; V]) -> f64 {
+    let mut w = V;
+    while w > 1 {
+        w /= 2;
+        for k in 0..w {
+            v[k] += v[k + w];
+        }
+    }
+    v[0]
+}
+
+/// Σ_{i ∈ [lo, hi)} (r[i+2m] − 2r[i+m] + r[i])² at the `C` factors
+/// m = m0·2^j (j < C) at once (needs hi + m0·2^C ≤ r.len()), portable
+/// code (4 lanes, no FMA). A column of lanes reads r at offsets 0 and
+/// m0·2^k (k = 0…C): the first differences e_k = r[i + m0·2^k] − r[i] are
+/// exact in f64 (two 24-bit significands within 2²⁹ of each other fit in
+/// 53 bits), and so is each second difference e_{j+1} − 2e_j (2e_j is
+/// exact, the difference of two such values fits too): the exact second
+/// difference for any angle record whose samples are not 2²⁹ apart in
+/// magnitude (otherwise one or two roundings, ≤ 2ε relative, as the f64
+/// path). A term costs (C+1)/C
+/// conversions, (C+1)/C subtractions and two multiply-adds. The C
+/// accumulator vectors are summed pairwise at the end (partial sums of
+/// ≤ (hi − lo)/lanes terms each). [`ladder_avx512`] and [`ladder_avx2`]
+/// are the same arithmetic in intrinsics (auto-vectorised, this loop came
+/// out transposed across the factors at some C) with each second
+/// difference as one fused multiply-add: 2e_j is exact, so the FMA's single
+/// rounding of the exact value is the same number.
+fn ladder<const C: usize>(r: &[f32], m0: usize, lo: usize, hi: usize) -> [f64; C] {
+    const V: usize = 4;
+    check_ladder(r, m0, C, lo, hi);
+    let columns = (hi - lo) / V;
+    // Each window is cut to exactly `columns` chunks, so the indexing below
+    // needs no bounds check (every window lies inside r by the assert).
+    let window = |off: usize| &r[lo + off..].as_chunks::<V>().0[..columns];
+    let base = window(0);
+    let first = window(m0);
+    let rungs: [&[[f32; V]]; C] = std::array::from_fn(|j| window(m0 << (j + 1)));
+    let mut acc = [[0.0f64; V]; C];
+    for (q, w) in base.iter().enumerate() {
+        let w0: [f64; V] = w.map(f64::from);
+        let diff = |v: &[f32; V]| -> [f64; V] { std::array::from_fn(|l| v[l] as f64 - w0[l]) };
+        let mut prev = diff(&first[q]);
+        for (a, rung) in acc.iter_mut().zip(&rungs) {
+            let cur = diff(&rung[q]);
+            for l in 0..V {
+                let d = cur[l] - 2.0 * prev[l];
+                a[l] = mac::<false>(a[l], d);
+            }
+            prev = cur;
+        }
+    }
+    ladder_tail::<C, false>(r, m0, lo + columns * V, hi, acc.map(lane_sum))
+}
+
+/// [`ladder`] on AVX-512 (8 lanes) with FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx2,fma")]
+fn ladder_avx512<const C: usize>(r: &[f32], m0: usize, lo: usize, hi: usize) -> [f64; C] {
+    use std::arch::x86_64::*;
+    const V: usize = 8;
+    check_ladder(r, m0, C, lo, hi);
+    let columns = (hi - lo) / V;
+    let p = r.as_ptr();
+    let minus_two = _mm512_set1_pd(-2.0);
+    let mut acc = [_mm512_setzero_pd(); C];
+    for q in 0..columns {
+        let i = lo + q * V;
+        // SAFETY: i + V ≤ hi, and every offset read is ≤ m0·2^C, so each
+        // load of V samples ends at ≤ hi + m0·2^C ≤ r.len() (check_ladder).
+        let w0 = unsafe { _mm512_cvtps_pd(_mm256_loadu_ps(p.add(i))) };
+        // SAFETY: as above (offset m0).
+        let first = unsafe { _mm512_cvtps_pd(_mm256_loadu_ps(p.add(i + m0))) };
+        let mut prev = _mm512_sub_pd(first, w0);
+        for (j, a) in acc.iter_mut().enumerate() {
+            // SAFETY: as above (offset m0·2^(j+1) ≤ m0·2^C).
+            let v = unsafe { _mm512_cvtps_pd(_mm256_loadu_ps(p.add(i + (m0 << (j + 1))))) };
+            let cur = _mm512_sub_pd(v, w0);
+            let d = _mm512_fmadd_pd(minus_two, prev, cur);
+            *a = _mm512_fmadd_pd(d, d, *a);
+            prev = cur;
+        }
+    }
+    let lanes = acc.map(|a| {
+        let mut v = [0.0f64; V];
+        // SAFETY: `v` holds V = 8 f64, the 64 bytes the unaligned store writes.
+        unsafe { _mm512_storeu_pd(v.as_mut_ptr(), a) };
+        lane_sum(v)
+    });
+    ladder_tail::<C, true>(r, m0, lo + columns * V, hi, lanes)
+}
+
+/// [`ladder`] on AVX2 (4 lanes) with FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn ladder_avx2<const C: usize>(r: &[f32], m0: usize, lo: usize, hi: usize) -> [f64; C] {
+    use std::arch::x86_64::*;
+    const V: usize = 4;
+    check_ladder(r, m0, C, lo, hi);
+    let columns = (hi - lo) / V;
+    let p = r.as_ptr();
+    let minus_two = _mm256_set1_pd(-2.0);
+    let mut acc = [_mm256_setzero_pd(); C];
+    for q in 0..columns {
+        let i = lo + q * V;
+        // SAFETY: i + V ≤ hi, and every offset read is ≤ m0·2^C, so each
+        // load of V samples ends at ≤ hi + m0·2^C ≤ r.len() (check_ladder).
+        let w0 = unsafe { _mm256_cvtps_pd(_mm_loadu_ps(p.add(i))) };
+        // SAFETY: as above (offset m0).
+        let first = unsafe { _mm256_cvtps_pd(_mm_loadu_ps(p.add(i + m0))) };
+        let mut prev = _mm256_sub_pd(first, w0);
+        for (j, a) in acc.iter_mut().enumerate() {
+            // SAFETY: as above (offset m0·2^(j+1) ≤ m0·2^C).
+            let v = unsafe { _mm256_cvtps_pd(_mm_loadu_ps(p.add(i + (m0 << (j + 1))))) };
+            let cur = _mm256_sub_pd(v, w0);
+            let d = _mm256_fmadd_pd(minus_two, prev, cur);
+            *a = _mm256_fmadd_pd(d, d, *a);
+            prev = cur;
+        }
+    }
+    let lanes = acc.map(|a| {
+        let mut v = [0.0f64; V];
+        // SAFETY: `v` holds V = 4 f64, the 32 bytes the unaligned store writes.
+        unsafe { _mm256_storeu_pd(v.as_mut_ptr(), a) };
+        lane_sum(v)
+    });
+    ladder_tail::<C, true>(r, m0, lo + columns * V, hi, lanes)
 }
 
 /// Σ_{i<t} (r[i+2m] − 2r[i+m] + r[i])² in f64.
@@ -526,12 +590,13 @@ mod tests {
         }
     }
 
-    /// The f32 sweep (octave groups, their remainders, the leftover small
-    /// factors; decade factors through the per-factor sweep) against the
-    /// direct f64 sum over the same values: the terms are the same exact
-    /// second differences (f32 values in f64, see `sum_sq_f32`), so only
-    /// the grouping of positive terms differs. Each path's longest chain
-    /// of additions is ≤ 8192/4 + N/8192 + 32 < 2200 terms, a relative
+    /// The f32 sweep (ladders of ≤ 8 octave factors, the shorter ladders of
+    /// their tails, the runs of three of decade τ) against the direct f64
+    /// sum over the same values: the terms are the same exact second
+    /// differences (f32 values in f64, see `ladder`), so only the grouping
+    /// of positive terms differs. Each path's longest chain of additions is
+    /// ≤ 8192/4 (a lane's block) + N/8192 + 8 (a factor's segments) + 32 <
+    /// 2200 terms, a relative
     /// error ≤ 2200·ε ≈ 4.9e-13 each: 1e-12 holds both, and a wrong term or
     /// range (≥ 1/N ≈ 3e-6 relative) fails it.
     #[test]
@@ -551,8 +616,11 @@ mod tests {
         let x: Vec<f64> = r.iter().map(|&v| v as f64).collect();
         for taus in [super::super::Taus::Octave, super::super::Taus::Decade] {
             let ms = super::super::factors(taus, n, Kind::Oadev);
-            for (lo, hi) in [(0, n), (0, 77_777), (77_777, n)] {
-                let got = overlapping_many_f32(&r, &ms, lo, hi);
+            for ((lo, hi), isa) in [(0, n), (0, 77_777), (77_777, n)]
+                .into_iter()
+                .flat_map(|range| isas().into_iter().map(move |isa| (range, isa)))
+            {
+                let got = overlapping_many_f32_isa(isa, &r, &ms, lo, hi, 8192);
                 for (k, &m) in ms.iter().enumerate() {
                     let t = n - 2 * m;
                     let (a, b) = (lo.min(t), hi.min(t));
@@ -562,10 +630,30 @@ mod tests {
                     } else {
                         ((got[k] - want) / want).abs() < 1e-12
                     };
-                    assert!(ok, "{taus:?} m={m} [{lo}, {hi}): {} vs {want}", got[k]);
+                    assert!(
+                        ok,
+                        "{isa:?} {taus:?} m={m} [{lo}, {hi}): {} vs {want}",
+                        got[k]
+                    );
                 }
             }
         }
+    }
+
+    /// Every kernel this machine can run: the detected one and those below it.
+    fn isas() -> Vec<Isa> {
+        let mut v = vec![Isa::Portable];
+        #[cfg(target_arch = "x86_64")]
+        {
+            let best = isa();
+            if best == Isa::Avx2 || best == Isa::Avx512 {
+                v.push(Isa::Avx2);
+            }
+            if best == Isa::Avx512 {
+                v.push(Isa::Avx512);
+            }
+        }
+        v
     }
 
     #[test]
