@@ -279,8 +279,8 @@ fn quadratic_fit(v: &[f64]) -> (f64, f64, f64, f64, f64) {
     };
     let lanes = n - n % ID_LANES;
     for (q, w) in v[..lanes].chunks_exact(ID_LANES).enumerate() {
-        for l in 0..ID_LANES {
-            term(&mut acc, l, q * ID_LANES + l, w[l]);
+        for (l, &x) in w.iter().enumerate() {
+            term(&mut acc, l, q * ID_LANES + l, x);
         }
     }
     for (i, &x) in v.iter().enumerate().skip(lanes) {
@@ -871,6 +871,7 @@ mod tests {
     /// relative on x, less at smaller k; 1e-12 holds it and fails a bracket
     /// end returned early (≥ 1e-9 off).
     #[test]
+    #[allow(clippy::excessive_precision)] // mpmath's 17 digits as printed
     fn chi2_quantiles_match_mpmath_in_the_tails() {
         let cases = [
             (0.00135, 722.5, 6.137_750_707_395_961_6e2),
