@@ -254,7 +254,7 @@ fn overlapping_many_f32_isa(
     block: usize,
 ) -> Vec<f64> {
     let n = r.len();
-    let pieces = ladders(ms);
+    let pieces = ladders(ms, group(isa));
     let mut sums = vec![0.0; ms.len()];
     let mut start = lo;
     while start < hi {
@@ -280,20 +280,28 @@ fn overlapping_many_f32_isa(
     sums
 }
 
-/// Most factors one [`ladder`] serves: its accumulators, the widened base
-/// window, the two differences it carries and the constant −2 take ≤ 13
-/// vector registers (of 16 with AVX2, 32 with AVX-512).
-const GROUP: usize = 8;
+/// Most factors one ladder serves on `isa`: its accumulators, the widened
+/// base window, the two differences it carries and the constant −2 take
+/// C + 5 vector registers, ≤ 13 of AVX2's 16 at C = 8 and ≤ 27 of
+/// AVX-512's 32 at C = 22 (the 21 octave factors of a 4 Mi-sample channel
+/// in one ladder: one widened base per position instead of one per piece).
+fn group(isa: Isa) -> usize {
+    match isa {
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx512 => 22,
+        _ => 8,
+    }
+}
 
 /// The runs of `ms` in which each factor is twice the one before, cut into
-/// pieces of at most [`GROUP`]: (index of the first factor, count). Octave
+/// pieces of at most `group`: (index of the first factor, count). Octave
 /// τ are one run; decade τ are runs of three (1, 2, 4; 10, 20, 40; …).
-fn ladders(ms: &[usize]) -> Vec<(usize, usize)> {
+fn ladders(ms: &[usize], group: usize) -> Vec<(usize, usize)> {
     let mut out = Vec::new();
     let mut k = 0;
     while k < ms.len() {
         let mut c = 1;
-        while c < GROUP && k + c < ms.len() && ms[k + c] == 2 * ms[k + c - 1] {
+        while c < group && k + c < ms.len() && ms[k + c] == 2 * ms[k + c - 1] {
             c += 1;
         }
         out.push((k, c));
@@ -302,33 +310,38 @@ fn ladders(ms: &[usize]) -> Vec<(usize, usize)> {
     out
 }
 
-/// Adds the `c` sums (1 ≤ c ≤ [`GROUP`]) of the ladder m0·2^j, j < c, over
+/// Adds the `c` sums (1 ≤ c ≤ [`group`]) of the ladder m0·2^j, j < c, over
 /// `[lo, hi)` to `out`, on `isa`'s kernel.
 fn ladder_into(isa: Isa, r: &[f32], m0: usize, c: usize, lo: usize, hi: usize, out: &mut [f64]) {
+    let mut add = |v: &[f64]| {
+        for (o, v) in out.iter_mut().zip(v) {
+            *o += v;
+        }
+    };
     macro_rules! by_count {
-        ($($c:literal)*) => {
+        (unsafe $kernel:ident: $($c:literal)*) => {
             match c {
-                $($c => {
-                    for (o, v) in out.iter_mut().zip(ladder_on::<$c>(isa, r, m0, lo, hi)) {
-                        *o += v;
-                    }
-                })*
-                _ => unreachable!("a ladder has 1 to {GROUP} factors, not {c}"),
+                $($c => add(&unsafe { $kernel::<$c>(r, m0, lo, hi) }),)*
+                _ => unreachable!("a ladder on {isa:?} has at most {} factors, not {c}", group(isa)),
+            }
+        };
+        ($kernel:ident: $($c:literal)*) => {
+            match c {
+                $($c => add(&$kernel::<$c>(r, m0, lo, hi)),)*
+                _ => unreachable!("a ladder on {isa:?} has at most {} factors, not {c}", group(isa)),
             }
         };
     }
-    by_count!(1 2 3 4 5 6 7 8)
-}
-
-fn ladder_on<const C: usize>(isa: Isa, r: &[f32], m0: usize, lo: usize, hi: usize) -> [f64; C] {
     match isa {
         #[cfg(target_arch = "x86_64")]
         // SAFETY: `isa()` returned Avx512 only after detecting avx512f, avx2 and fma.
-        Isa::Avx512 => unsafe { ladder_avx512::<C>(r, m0, lo, hi) },
+        Isa::Avx512 => {
+            by_count!(unsafe ladder_avx512: 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16 17 18 19 20 21 22)
+        }
         #[cfg(target_arch = "x86_64")]
         // SAFETY: `isa()` returned Avx2 only after detecting avx2 and fma.
-        Isa::Avx2 => unsafe { ladder_avx2::<C>(r, m0, lo, hi) },
-        Isa::Portable => ladder::<C>(r, m0, lo, hi),
+        Isa::Avx2 => by_count!(unsafe ladder_avx2: 1 2 3 4 5 6 7 8),
+        Isa::Portable => by_count!(ladder: 1 2 3 4 5 6 7 8),
     }
 }
 
