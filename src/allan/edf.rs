@@ -823,7 +823,7 @@ mod tests {
         ];
         for (p, k, want) in cases {
             let got = chi2_ppf(p, k);
-            // 13 printed digits, but the Newton stop is 1e-12 relative on P:
+            // 13 printed digits (the solver stops at 4ε relative on x):
             // 1e-10 relative on x is what a CI (used to 1 %) could ever need.
             assert!(
                 ((got - want) / want).abs() < 1e-10,
