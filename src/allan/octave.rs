@@ -10,9 +10,10 @@
 //!   the third difference x[j+3m] − 3x[j+2m] + 3x[j+m] − x[j], i.e. a prefix
 //!   sum of the phase's second differences: O(N) for every m.
 //!
-//! The overlapping sum runs over three shifted slices with eight
-//! independent accumulators, which the compiler vectorises (and which sums
-//! more accurately than one running total).
+//! The overlapping sum of f64 phase runs over three shifted slices with
+//! `LANES` independent accumulators, which the compiler vectorises (and
+//! which sums more accurately than one running total); f32 angle samples go
+//! through ladders (`ladder`), which serve a run of doubling factors at once.
 
 use super::Kind;
 
