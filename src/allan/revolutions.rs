@@ -49,12 +49,23 @@ fn longest_run(items: &[(i64, f64)]) -> Vec<f64> {
 /// long enough for a single τ).
 pub fn csv(results: &Results) -> String {
     let mut jobs: Vec<(&'static str, String, &'static str, f64, Vec<f64>)> = Vec::new();
-    for (g, (name, plan)) in results.gyro_names.iter().zip(&results.plans).enumerate() {
-        let rows: Vec<_> = results
-            .rows
-            .iter()
-            .filter(|r| r.gyro as usize == g && r.complete)
-            .collect();
+    // Each gyro's and pair's rows in one pass over the table (filtering the
+    // whole table once per gyro was most of a 64-gyro run's time).
+    let mut by_gyro: Vec<Vec<&crate::solve::RevolutionRow>> =
+        vec![Vec::new(); results.gyro_names.len()];
+    for r in results.rows.iter().filter(|r| r.complete) {
+        if let Some(rows) = by_gyro.get_mut(r.gyro as usize) {
+            rows.push(r);
+        }
+    }
+    let mut by_pair: Vec<Vec<&crate::solve::PairRow>> =
+        vec![Vec::new(); results.summary.manifest.pair.len()];
+    for r in &results.pairs {
+        if let Some(rows) = by_pair.get_mut(r.pair as usize) {
+            rows.push(r);
+        }
+    }
+    for ((name, plan), rows) in results.gyro_names.iter().zip(&results.plans).zip(&by_gyro) {
         let series = |f: &dyn Fn(&crate::solve::RevolutionRow) -> f64| -> Vec<(i64, f64)> {
             rows.iter()
                 .map(|r| (r.revolution, if r.valid { f(r) } else { f64::NAN }))
@@ -71,12 +82,7 @@ pub fn csv(results: &Results) -> String {
             jobs.push(("gyro", name.clone(), label, t0, longest_run(&s)));
         }
     }
-    for (p, entry) in results.summary.manifest.pair.iter().enumerate() {
-        let rows: Vec<_> = results
-            .pairs
-            .iter()
-            .filter(|r| r.pair as usize == p)
-            .collect();
+    for (entry, rows) in results.summary.manifest.pair.iter().zip(&by_pair) {
         let f = results.gyro_names.iter().position(|n| *n == entry.forward);
         let Some(t0) = f.and_then(|f| results.plans.get(f)).map(|p| p.period_s()) else {
             continue;

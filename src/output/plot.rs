@@ -96,10 +96,19 @@ impl Buckets {
 
     /// Adds a point; a non-finite one is not plotted.
     fn push(&mut self, x: f64, y: f64) {
-        if !(x.is_finite() && y.is_finite()) {
+        if !x.is_finite() {
             return;
         }
-        let k = bucket_of(self.x_range, self.cells.len(), x);
+        self.push_at(bucket_of(self.x_range, self.cells.len(), x), y);
+    }
+
+    /// Adds a point of finite x in bucket `k` (what [`bucket_of`] gives for
+    /// these buckets: series with the same range and count share it); a
+    /// non-finite y is not plotted.
+    fn push_at(&mut self, k: usize, y: f64) {
+        if !y.is_finite() {
+            return;
+        }
         let c = &mut self.cells[k];
         c.lo = c.lo.min(y);
         c.hi = c.hi.max(y);
@@ -275,16 +284,18 @@ pub fn tilt_svg(results: &Results) -> String {
         let Some(Some((row, slot))) = gyro_slot.get(r.gyro as usize) else {
             continue;
         };
-        if !plotted(&r) {
+        if !plotted(&r) || !r.mid_s.is_finite() {
             continue;
         }
+        // Every gyro series has the same range and bucket count.
+        let k = bucket_of(x_range, buckets, r.mid_s);
         for (panel, y) in
             rows[*row]
                 .panels
                 .iter_mut()
                 .zip([r.tilt_z_urad, r.tilt_x_urad, r.rate_offset_deg_h])
         {
-            panel[*slot].buckets.push(r.mid_s, y);
+            panel[*slot].buckets.push_at(k, y);
         }
     }
     let first_pair_row = rows.len();
