@@ -114,7 +114,6 @@ pub fn run(args: BatchArgs, quiet: bool) -> Result<()> {
             plot: !args.no_plot,
             // (batch syncs its results whatever this says: see batch::stage)
             durable: true,
-            ..OutputOptions::default()
         },
         rehash: args.rehash,
         quiet,
