@@ -237,25 +237,16 @@ impl fmt::Display for BenchReport {
                 b.cpu_seconds.median
             )?;
         }
-        if let Some(e) = &self.end_to_end {
+        for (label, e) in [
+            ("cpu end-to-end (process)", &self.end_to_end),
+            ("cpu process (defaults)", &self.default_process),
+        ] {
+            let Some(e) = e else { continue };
             let gb = i.bytes as f64 / 1e9;
             writeln!(
                 f,
                 "{:<26} {:>9.2} {:>17} {:>10.4} {:>8.0}% {:>8}",
-                "cpu end-to-end (process)",
-                gb / e.seconds.median,
-                format!("({:.3}–{:.3} s)", e.seconds.min, e.seconds.max),
-                e.seconds.median,
-                100.0 * gb / e.seconds.median / r.median,
-                format!("{:.2}×k", e.over_kernel)
-            )?;
-        }
-        if let Some(e) = &self.default_process {
-            let gb = i.bytes as f64 / 1e9;
-            writeln!(
-                f,
-                "{:<26} {:>9.2} {:>17} {:>10.4} {:>8.0}% {:>8}",
-                "cpu process (defaults)",
+                label,
                 gb / e.seconds.median,
                 format!("({:.3}–{:.3} s)", e.seconds.min, e.seconds.max),
                 e.seconds.median,

@@ -167,16 +167,7 @@ mod tests {
         // per interval: 82.9, 143.5, 177.9 µrad after 60, 300, 600 s for the
         // TA4265's drift at τ = 10 s (the asymptote K·τ·√(t/12) gives 46,
         // 103, 145: the window's ends).
-        let noise = NoiseParams {
-            drift: 1.454e-5,
-            drift_tau: 100.0,
-            arw: 0.0,
-            quant: 0.0,
-            jitter: 0.0,
-            jitter_tau: 1.0,
-            errors: Default::default(),
-            turntable: Default::default(),
-        };
+        let noise = NoiseParams::drift_only(1.454e-5, 100.0);
         let flips = Flips {
             t0: 0.0,
             interval_s: 10.0,

@@ -96,16 +96,7 @@ mod tests {
     fn the_closed_form_is_the_covariance_integrated() {
         // ∫∫ w(u)·w(v)·σ²·e^(−|u−v|/τ) by the midpoint rule, w = −t/T over the
         // hold and 1 over the t after it.
-        let noise = NoiseParams {
-            drift: 1.454e-5,
-            drift_tau: 100.0,
-            arw: 0.0,
-            quant: 0.0,
-            jitter: 0.0,
-            jitter_tau: 1.0,
-            errors: Default::default(),
-            turntable: Default::default(),
-        };
+        let noise = NoiseParams::drift_only(1.454e-5, 100.0);
         for (hold, t) in [(60.0, 600.0), (600.0, 60.0), (200.0, 1200.0)] {
             let h = 0.5;
             let s: Vec<f64> = (0..((hold + t) / h) as usize)

@@ -905,6 +905,21 @@ reverse = "rev<&>"
         assert!(w.dir.join("revolutions.csv").exists() && w.notes.is_empty());
     }
 
+    /// What `python3 -c script files...` prints (panics with its stderr if it fails).
+    fn python(script: &str, files: &[PathBuf]) -> String {
+        let out = Command::new("python3")
+            .args(["-c", script])
+            .args(files)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        String::from_utf8(out.stdout).unwrap()
+    }
+
     #[test]
     fn numpy_loads_the_npy_when_available() {
         let has_numpy = Command::new("python3")
@@ -921,18 +936,10 @@ reverse = "rev<&>"
         let script = "import sys, numpy as np\n\
             a = np.load(sys.argv[1]); p = np.load(sys.argv[2])\n\
             print(a.shape[0], repr(float(a['tilt_z_urad'][5])), int(a['valid'].sum()), a.dtype.itemsize, p.shape[0], repr(float(p['omega_z_deg_h'][0])))";
-        let out = Command::new("python3")
-            .args(["-c", script])
-            .arg(w.dir.join("revolutions.npy"))
-            .arg(w.dir.join("pairs.npy"))
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
+        let text = python(
+            script,
+            &[w.dir.join("revolutions.npy"), w.dir.join("pairs.npy")],
         );
-        let text = String::from_utf8(out.stdout).unwrap();
         let f: Vec<&str> = text.split_whitespace().collect();
         assert_eq!(f[0].parse::<usize>().unwrap(), r.rows.len());
         assert_eq!(f[1].parse::<f64>().unwrap(), r.rows[5].tilt_z_urad);
@@ -955,17 +962,7 @@ reverse = "rev<&>"
             bits = np.unpackbits(a['flags'][:, None], axis=1, bitorder='little')\n\
             assert (bits[:, 1] == valid).all()\n\
             print(a.shape[0], repr(float(a['frame_rate_z_deg_h'][5])), int(valid.sum()), a.dtype.itemsize)";
-        let out = Command::new("python3")
-            .args(["-c", script])
-            .arg(w.dir.join("revolutions.npy"))
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let text = String::from_utf8(out.stdout).unwrap();
+        let text = python(script, &[w.dir.join("revolutions.npy")]);
         let f: Vec<&str> = text.split_whitespace().collect();
         assert_eq!(f[0].parse::<usize>().unwrap(), r.rows.len());
         assert_eq!(

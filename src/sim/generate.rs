@@ -45,6 +45,23 @@ pub struct NoiseParams {
 }
 
 impl NoiseParams {
+    /// Only a Gauss–Markov drift of rms `drift` (rad/s) and correlation
+    /// time `drift_tau` (s): what the compare methods' closed forms are
+    /// tested against.
+    #[cfg(test)]
+    pub(crate) fn drift_only(drift: f64, drift_tau: f64) -> Self {
+        NoiseParams {
+            drift,
+            drift_tau,
+            arw: 0.0,
+            quant: 0.0,
+            jitter: 0.0,
+            jitter_tau: 1.0,
+            errors: Default::default(),
+            turntable: Default::default(),
+        }
+    }
+
     /// From a resolved sensor error model.
     pub fn from_params(p: &SensorParams) -> Self {
         NoiseParams {
