@@ -253,6 +253,33 @@ pub fn interpolate_points(pick: &Pick, weights: &[f64; 4], values: &[f64; 4]) ->
     base + w[0] * (values[0] - base) + w[2] * (values[2] - base) + w[3] * (values[3] - base)
 }
 
+/// [`interpolate_points`] of many picks at once that share their offsets and
+/// weights (revolutions shifted by whole `n`, one per lane): `values[k][lane]`
+/// is lane `lane`'s `values[k]`, and `out[lane]` gets that lane's pick, by the
+/// same formula and in the same order of operations, so the same number.
+#[inline(always)]
+pub fn interpolate_lanes(
+    pick: &Pick,
+    weights: &[f64; 4],
+    values: &[[f64; 16]; 4],
+    out: &mut [f64],
+) {
+    let lanes = out.len();
+    assert!(lanes <= 16);
+    if pick.frac == 0.0 {
+        out.copy_from_slice(&values[0][..lanes]);
+        return;
+    }
+    let w = weights;
+    for (lane, o) in out.iter_mut().enumerate() {
+        let base = values[1][lane];
+        *o = base
+            + w[0] * (values[0][lane] - base)
+            + w[2] * (values[2][lane] - base)
+            + w[3] * (values[3][lane] - base);
+    }
+}
+
 /// The last weights computed for each quarter-phase pick of a run of
 /// revolutions: with a whole number of samples per revolution, every
 /// revolution's pick falls at the same fraction of a sample (up to the
@@ -287,6 +314,33 @@ impl PickWeights {
 mod tests {
     use super::*;
     use crate::manifest::{GyroEntry, Quantity};
+
+    #[test]
+    fn lanes_of_picks_are_each_picks_own_number() {
+        // Values spread over magnitudes and signs, so that any change in the
+        // order of operations would show in the last bits.
+        let values: [[f64; 16]; 4] = std::array::from_fn(|k| {
+            std::array::from_fn(|l| {
+                ((k * 16 + l) as f64 * 0.731).sin() * 10f64.powi(l as i32 % 5 - 2)
+            })
+        });
+        for frac in [0.0, 0.1, 0.37, 0.5, 0.999] {
+            let pick = Pick { sample: 7, frac };
+            let w = pick.cubic_weights();
+            for lanes in [1, 8, 16] {
+                let mut out = vec![f64::NAN; lanes];
+                interpolate_lanes(&pick, &w, &values, &mut out);
+                for (l, o) in out.iter().enumerate() {
+                    let own = interpolate_points(&pick, &w, &values.map(|v| v[l]));
+                    assert_eq!(
+                        o.to_bits(),
+                        own.to_bits(),
+                        "frac {frac}, lane {l} of {lanes}"
+                    );
+                }
+            }
+        }
+    }
 
     #[test]
     fn picks_interpolate_cubics_exactly_and_read_only_their_sample_on_one() {

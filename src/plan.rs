@@ -644,36 +644,64 @@ impl Revolutions {
     /// successor are complete and every pick of the successor is in the
     /// data. Then it equals `get` of the next position (the positions of a
     /// whole `n` are split exactly, so every field shifts by `n` or stays);
-    /// `None` otherwise (use [`Revolutions::get`]). Cheap: a walk over a
-    /// span of revolutions calls it once per revolution.
+    /// `None` otherwise (use [`Revolutions::get`]).
     #[inline]
     pub fn shifted_successor(&self, rev: &Revolution) -> Option<Revolution> {
-        let n = self.geometry.whole_n?;
-        let last = self.geometry.last?;
-        let (_, f) = self.geometry.p0_split;
-        if rev.index < 0 || !rev.complete || rev.end + n > last + 1 {
-            return None;
+        (self.shift_run(rev) >= 1).then(|| self.shifted(rev, 1))
+    }
+
+    /// How many revolutions after `rev` (a revolution of this plan) are
+    /// `rev` shifted by `k·n` samples, `k = 1 ..= shift_run(rev)`
+    /// ([`Revolutions::shifted`]): with a whole `n`, those that stay
+    /// complete with every pick in the data; 0 otherwise (a fractional `n`,
+    /// a partial `rev`, a missing pick). Cheap: a walk over a span of
+    /// revolutions calls it once per run, not per revolution.
+    #[inline]
+    pub fn shift_run(&self, rev: &Revolution) -> usize {
+        let (Some(n), Some(last)) = (self.geometry.whole_n, self.geometry.last) else {
+            return 0;
+        };
+        if rev.index < 0 || !rev.complete {
+            return 0;
         }
-        let mut picks = rev.picks;
-        for p in &mut picks {
-            let p = p.as_mut()?;
-            p.sample += n;
+        // The k-th successor ends at rev.end + k·n ≤ last + 1 and reads its
+        // picks up to p.sample + k·n (+ 2 for a cubic) ≤ last.
+        let mut run = (last + 1).saturating_sub(rev.end) / n;
+        for p in &rev.picks {
+            let Some(p) = p else { return 0 };
             let after = if p.frac == 0.0 { 0 } else { 2 };
-            if p.sample + after > last {
-                return None;
-            }
+            let Some(room) = last.checked_sub(p.sample + after) else {
+                return 0;
+            };
+            run = run.min(room / n);
         }
-        let whole = rev.start + n - usize::from(f > 0.0);
-        Some(Revolution {
-            index: rev.index + 1,
-            start: rev.start + n,
-            end: rev.end + n,
+        run
+    }
+
+    /// `rev` shifted by `k` whole revolutions (`k ≤ shift_run(rev)`, which
+    /// the caller has checked; then it equals `get` of the position `k`
+    /// further: the positions of a whole `n` are split exactly, so every
+    /// field shifts by `k·n` or stays).
+    #[inline]
+    pub fn shifted(&self, rev: &Revolution, k: usize) -> Revolution {
+        let n = self.geometry.whole_n.unwrap_or(0);
+        let (_, f) = self.geometry.p0_split;
+        let shift = k * n;
+        let mut picks = rev.picks;
+        for p in picks.iter_mut().flatten() {
+            p.sample += shift;
+        }
+        let whole = rev.start + shift - usize::from(f > 0.0);
+        Revolution {
+            index: rev.index + k as i64,
+            start: rev.start + shift,
+            end: rev.end + shift,
             complete: true,
             phase_zero: whole as f64 + f,
             lead: rev.lead,
             picks,
-            footprint: (rev.footprint.0 + n, rev.footprint.1 + n),
-        })
+            footprint: (rev.footprint.0 + shift, rev.footprint.1 + shift),
+        }
     }
 
     /// The revolution at position `i` (panics past the end, like indexing).

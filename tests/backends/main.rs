@@ -10,6 +10,7 @@ mod harness;
 mod cpu_dirty;
 mod cpu_dispatch;
 mod cpu_edges;
+mod cpu_groups;
 mod cpu_props;
 mod cpu_rows;
 mod cpu_wrap;

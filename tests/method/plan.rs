@@ -242,6 +242,14 @@ fn on_demand_revolutions_equal_the_sequential_walk() {
                 // Reverse iteration and positions agree too.
                 let back: Vec<Revolution> = p.revolutions().iter().rev().collect();
                 assert!(back.iter().rev().eq(want.iter()));
+                // chain[i]: how many successors by a whole-n shift follow
+                // revolution i one after another.
+                let mut chain = vec![0usize; want.len() + 1];
+                for i in (0..want.len()).rev() {
+                    if p.revolutions().shifted_successor(&want[i]).is_some() {
+                        chain[i] = 1 + chain[i + 1];
+                    }
+                }
                 for (i, r) in want.iter().enumerate() {
                     assert_eq!(
                         p.revolutions().label(i),
@@ -256,6 +264,22 @@ fn on_demand_revolutions_equal_the_sequential_walk() {
                     if let Some(next) = p.revolutions().shifted_successor(r) {
                         assert_eq!(Some(&next), want.get(i + 1), "{f} {phase0} {len}: {i}");
                         shifted += 1;
+                    }
+                    // The run of shifts: each the revolution that many
+                    // positions on, and the run as long as the chain of
+                    // successors (no longer, no shorter).
+                    let revs = p.revolutions();
+                    let run = revs.shift_run(r);
+                    assert_eq!(run, chain[i], "{f} {phase0} {len}: {i}");
+                    for k in [1, 2, run / 2, run]
+                        .into_iter()
+                        .filter(|&k| k >= 1 && k <= run)
+                    {
+                        assert_eq!(
+                            Some(&revs.shifted(r, k)),
+                            want.get(i + k),
+                            "{f} {phase0} {len}: {i} + {k}"
+                        );
                     }
                 }
                 cases += 1;

@@ -58,6 +58,9 @@ use wide::Wide;
 pub const TASK_STARTS: usize = 1 << 18;
 /// Window starts per span inside a task (at least one revolution).
 pub const SPAN_STARTS: usize = 4096;
+/// Revolutions per span when they are short enough for the vertical path
+/// (8 groups of 16 lanes).
+pub const SHORT_SPAN_REVS: usize = 128;
 /// Gyros transposed together for sample-major f32 input.
 pub const GROUP: usize = 16;
 /// Rows per block of the sample-major transpose.
@@ -400,22 +403,34 @@ fn next_span(
     // At least four revolutions per span for long ones, so the h halo of
     // the difference arrays costs ≤ 1/8 of the work; sixteen while the span
     // stays within L2 (2·64 Ki f32 of samples and differences), ≤ 1/32.
+    // Short revolutions (the vertical path's) come SHORT_SPAN_REVS to a
+    // span, a whole number of vector groups.
     let h = plan.half().whole();
-    let target = SPAN_STARTS.max(8 * h).max((32 * h).min(1 << 16));
+    let n = plan.full().whole();
+    let mut target = SPAN_STARTS.max(8 * h).max((32 * h).min(1 << 16));
+    if n <= angle32::vertical::MAX_N {
+        target = target.max(SHORT_SPAN_REVS * n);
+    }
     out.clear();
     let head = all.get(r);
     let first = head.start;
     out.push(head);
     // A linear walk: these revolutions are processed next anyway (the one
-    // that ends the span is computed twice).
+    // that ends the span is computed twice). Runs of whole-n shifts of one
+    // anchor (most of a long recording) are made from the anchor, which
+    // stays in registers: shifting the revolution just pushed read back
+    // what the push had stored, a stall per revolution.
+    let (mut anchor, mut k, mut run) = (head, 0, all.shift_run(&head));
     let mut e = r + 1;
     while e < end {
-        // Shifting the last one by a whole n where that gives the next
-        // exactly (most of a long recording), else locating it afresh.
-        let v = out
-            .last()
-            .and_then(|p| all.shifted_successor(p))
-            .unwrap_or_else(|| all.get(e));
+        let v = if k < run {
+            k += 1;
+            all.shifted(&anchor, k)
+        } else {
+            let v = all.get(e);
+            (anchor, k, run) = (v, 0, all.shift_run(&v));
+            v
+        };
         if v.end - first > target {
             break;
         }

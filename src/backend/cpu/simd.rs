@@ -52,6 +52,20 @@ pub trait Simd: Copy {
     /// The lane sums of four vectors, each as f64 (the f32 lanes are added
     /// pairwise: log2(LANES) roundings, then converted exactly).
     fn reduce4(self, v: [Self::V; 4]) -> [f64; 4];
+    /// `acc[l] += v[l]` for every lane `l < LANES`, each f32 widened exactly
+    /// to f64 (the flush of the lanes-across-revolutions sums; `acc` has
+    /// room for the widest path).
+    #[inline(always)]
+    fn widen_add(self, v: Self::V, acc: &mut [f64; 16]) {
+        const { assert!(Self::LANES <= 16) };
+        let mut t = [0.0f32; 16];
+        // SAFETY: LANES ≤ 16 (the const assert above): `t` holds the whole
+        // vector, and nothing else borrows it.
+        unsafe { self.store_ptr(t.as_mut_ptr(), v) };
+        for (a, x) in acc.iter_mut().zip(&t[..Self::LANES]) {
+            *a += f64::from(*x);
+        }
+    }
     /// Copies the `LANES × LANES` tile whose row `r` is `src + r·stride ..
     /// + LANES` to `dst`, transposed: column `c` of the tile becomes
     /// `dst + c·dst_stride .. + LANES`.
@@ -344,6 +358,18 @@ mod x86 {
             }
         }
         #[inline(always)]
+        fn widen_add(self, v: __m256, acc: &mut [f64; 16]) {
+            // SAFETY: AVX2 detected (token); `acc` holds 16 f64, of which
+            // the first 8 are read and written (unaligned).
+            unsafe {
+                let p = acc.as_mut_ptr();
+                let lo = _mm256_cvtps_pd(_mm256_castps256_ps128(v));
+                let hi = _mm256_cvtps_pd(_mm256_extractf128_ps::<1>(v));
+                _mm256_storeu_pd(p, _mm256_add_pd(_mm256_loadu_pd(p), lo));
+                _mm256_storeu_pd(p.add(4), _mm256_add_pd(_mm256_loadu_pd(p.add(4)), hi));
+            }
+        }
+        #[inline(always)]
         unsafe fn transpose_tile(
             self,
             src: *const f32,
@@ -484,6 +510,20 @@ mod x86 {
             }
         }
         #[inline(always)]
+        fn widen_add(self, v: __m512, acc: &mut [f64; 16]) {
+            // SAFETY: AVX-512F detected (token); `acc` holds exactly the 16
+            // f64 read and written (unaligned).
+            unsafe {
+                let p = acc.as_mut_ptr();
+                let lo = _mm512_cvtps_pd(_mm512_castps512_ps256(v));
+                let hi = _mm512_cvtps_pd(_mm256_castpd_ps(_mm512_extractf64x4_pd::<1>(
+                    _mm512_castps_pd(v),
+                )));
+                _mm512_storeu_pd(p, _mm512_add_pd(_mm512_loadu_pd(p), lo));
+                _mm512_storeu_pd(p.add(8), _mm512_add_pd(_mm512_loadu_pd(p.add(8)), hi));
+            }
+        }
+        #[inline(always)]
         unsafe fn transpose_tile(
             self,
             src: *const f32,
@@ -541,6 +581,35 @@ mod tests {
                 -1.0
             };
             assert_eq!(v, want, "{} lanes: destination column {c}, row {r}", l);
+        }
+    }
+
+    /// `widen_add` of token `s` adds each lane, widened, to its own entry
+    /// and leaves the entries past LANES alone (values whose f32 → f64
+    /// widening and sum are exact, so equality is the right test).
+    fn check_widen_add<S: Simd>(s: S) {
+        let l = S::LANES;
+        let lanes: Vec<f32> = (0..16).map(|i| 0.5 + i as f32 * 1.25e-3).collect();
+        let mut acc: [f64; 16] = std::array::from_fn(|i| 1000.0 * i as f64);
+        s.widen_add(s.load(&lanes), &mut acc);
+        for (i, &a) in acc.iter().enumerate() {
+            let want = 1000.0 * i as f64 + if i < l { f64::from(lanes[i]) } else { 0.0 };
+            assert_eq!(a, want, "{l} lanes: entry {i}");
+        }
+    }
+
+    #[test]
+    fn widen_add_on_every_available_path() {
+        check_widen_add(Scalar);
+        check_widen_add(Portable);
+        #[cfg(target_arch = "x86_64")]
+        {
+            if let Some(t) = Avx2::new() {
+                check_widen_add(t);
+            }
+            if let Some(t) = Avx512::new() {
+                check_widen_add(t);
+            }
         }
     }
 

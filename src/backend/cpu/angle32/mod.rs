@@ -195,21 +195,38 @@ pub struct Buffers {
     d2l: Grow<f32>,
     steps: Grow<f32>,
     picks: PickScratch,
+    columns: vertical::Columns,
 }
 
-/// Each revolution's quarter-phase picks and its own predictor, of a span.
+/// Each revolution's quarter-phase picks and its own predictor, of a span,
+/// and which revolutions the vertical path takes.
 #[derive(Clone, Debug, Default)]
 struct PickScratch {
     picks: Vec<[f64; 4]>,
     predictors: Vec<[f64; 2]>,
+    /// Whether revolution `r` is in a vertical group (its picks and
+    /// predictor are then made there, not in `picks`/`predictors`).
+    grouped: Vec<bool>,
+}
+
+/// A span's per-revolution scratch, borrowed for [`span`].
+struct PickSlots<'a> {
+    picks: &'a mut [[f64; 4]],
+    own: &'a mut [[f64; 2]],
+    grouped: &'a mut [bool],
 }
 
 impl PickScratch {
     /// Room for `n` revolutions (every entry is written before it is read).
-    fn sized(&mut self, n: usize) -> (&mut [[f64; 4]], &mut [[f64; 2]]) {
+    fn sized(&mut self, n: usize) -> PickSlots<'_> {
         self.picks.resize(n, [f64::NAN; 4]);
         self.predictors.resize(n, [f64::NAN; 2]);
-        (&mut self.picks[..], &mut self.predictors[..])
+        self.grouped.resize(n, false);
+        PickSlots {
+            picks: &mut self.picks[..n],
+            own: &mut self.predictors[..n],
+            grouped: &mut self.grouped[..n],
+        }
     }
 }
 
@@ -227,6 +244,7 @@ impl Buffers {
         }
         self.picks.picks.fill([f64::NAN; 4]);
         self.picks.predictors.fill([f64::NAN; 2]);
+        self.columns.poison();
     }
 }
 
@@ -306,6 +324,7 @@ macro_rules! for_each_vector {
 mod compact;
 mod exact;
 mod reduce;
+pub mod vertical;
 
 use exact::{all_finite, differences};
 use reduce::{View, revolution_sums};
@@ -331,36 +350,90 @@ pub fn span<S: Simd>(
     let twice_offset = 2.0 * f64::from(reference.unwrap_or(0.0));
     // The compact pass proved the samples finite.
     let finite = compact || all_finite(s, x);
-    // The picks' scratch, taken out of `b` while the view borrows the rest.
+    // The scratch of the picks and of the vertical groups, taken out of
+    // `b` while the view borrows the rest.
     let mut pick_scratch = std::mem::take(&mut b.picks);
+    let mut columns = std::mem::take(&mut b.columns);
     let view = View::new(k, b, compact);
     let mut rotation = Rotation::default();
     let q = 0.25 * k.scale;
-    // Pass 1, the quarter-phase picks (rad; NaN where the instant is not
-    // in the data) and the predictor from them, of every revolution: no
-    // revolution's picks wait for another's sums, so out-of-order execution
-    // overlaps them (at 2 rotations/s the per-revolution work, not the
-    // samples, is the cost).
     let mut weights = phase::PickWeights::default();
-    let (picks, own) = pick_scratch.sized(revs.len());
-    for ((rev, p), c) in revs.iter().zip(picks.iter_mut()).zip(own.iter_mut()) {
-        (*p, *c) = picks_at(&view, rev, q, base, &mut weights);
-    }
-    // Pass 2, each revolution's sums about its predictor.
+    let PickSlots {
+        picks,
+        own,
+        grouped,
+    } = pick_scratch.sized(revs.len());
+    // Pass 0, which revolutions go in vertical groups ([`vertical`]): runs
+    // of LANES uniform short revolutions of a span whose samples are finite.
+    let l = lanes(s);
+    vertical::mark_groups(revs, finite && l >= 8, l, grouped);
+    // Pass 1, the quarter-phase picks (rad; NaN where the instant is not
+    // in the data) and the predictor from them, of every other revolution:
+    // no revolution's picks wait for another's sums, so out-of-order
+    // execution overlaps them (at 2 rotations/s the per-revolution work,
+    // not the samples, is the cost).
     for (r, rev) in revs.iter().enumerate() {
+        if !grouped[r] {
+            (picks[r], own[r]) = picks_at(&view, rev, q, base, &mut weights);
+        }
+    }
+    // Pass 2, each revolution's sums about its predictor, in order.
+    let mut r = 0;
+    while r < revs.len() {
+        if grouped[r] {
+            let g = &revs[r..r + l];
+            if compact {
+                vertical::group::<S, true>(
+                    s,
+                    k,
+                    table,
+                    &view,
+                    &mut columns,
+                    base,
+                    g,
+                    &mut weights,
+                    &mut rotation,
+                    twice_offset,
+                    out,
+                );
+            } else {
+                vertical::group::<S, false>(
+                    s,
+                    k,
+                    table,
+                    &view,
+                    &mut columns,
+                    base,
+                    g,
+                    &mut weights,
+                    &mut rotation,
+                    twice_offset,
+                    out,
+                );
+            }
+            r += l;
+            continue;
+        }
+        let rev = &revs[r];
         // The predictor the sums are taken about ([`super::finish`]): y ≈
         // C cos φ + S sin φ with C, S from the picks (C = y(0) = −y(π),
         // S = y(π/2) = −y(3π/2)); a component whose picks fall outside a
         // partial revolution is borrowed from a neighbour in the span (its
-        // own predictor, not one borrowed in turn). Its accuracy only
-        // decides how small the f32 sums' error is.
+        // own predictor, not one borrowed in turn; a grouped neighbour's is
+        // made again here). Its accuracy only decides how small the f32
+        // sums' error is.
         let mut cs = own[r];
         if cs.iter().any(|x| !x.is_finite()) {
             for other in [r + 1, r.wrapping_sub(1)] {
-                if let Some(borrowed) = own.get(other) {
+                if other < revs.len() {
+                    let borrowed = if grouped[other] {
+                        picks_at(&view, &revs[other], q, base, &mut weights).1
+                    } else {
+                        own[other]
+                    };
                     for (x, y) in cs.iter_mut().zip(borrowed) {
                         if !x.is_finite() {
-                            *x = *y;
+                            *x = y;
                         }
                     }
                 }
@@ -395,8 +468,10 @@ pub fn span<S: Simd>(
                 .count() as u64;
         }
         out.push(rev, st);
+        r += 1;
     }
     b.picks = pick_scratch;
+    b.columns = columns;
 }
 
 /// The quarter-phase picks (rad) of `rev`, NaN where the instant is not in
