@@ -71,3 +71,25 @@ fn a_non_finite_sample_keeps_its_span_horizontal() {
         tally.add(check(&case));
     }
 }
+
+#[test]
+fn short_span_and_task_boundaries() {
+    use spinoff::backend::cpu::SHORT_SPAN_REVS;
+    // Lengths that end a span of SHORT_SPAN_REVS short revolutions (or two)
+    // at every position relative to a revolution, so that groups meet the
+    // spans' edges and the remainders before them.
+    let mut tally = Tally::new("vertical groups, span edges");
+    for n in [16usize, 50] {
+        for spans in [1usize, 2] {
+            for delta in [0usize, 1, n / 2, n - 1] {
+                for layout in LAYOUTS {
+                    let f = 100.0 / n as f64;
+                    let mut case = Case::new(f, spans * SHORT_SPAN_REVS * n + delta + n + 1);
+                    case.layout = layout;
+                    case.gyros = vec![(f, 3.0), (-f, 200.0)];
+                    tally.add(check(&case));
+                }
+            }
+        }
+    }
+}

@@ -7,7 +7,9 @@
 //!   generic kernels for it.
 //! - [`simd`]: the vector type the f32 kernel is written over.
 //! - [`angle32`]: the f32 kernel for f32 angles (the common case, and the
-//!   benchmarked one): exact wrapped first differences as f32 pairs.
+//!   benchmarked one): exact wrapped first differences as f32 pairs, then
+//!   per-revolution sums — horizontal for long revolutions, lanes across
+//!   revolutions for short ones (`angle32::vertical`, at 2 rotations/s).
 //! - [`wide`]: the f64 kernel for every other input (`<f8 <i4 <i2` angles,
 //!   rate and delta-angle input).
 //! - the weights and their rotation into [`RevStats`] come from the host
@@ -18,7 +20,7 @@
 //! window starts; rayon runs the tasks of all gyros together, so one long
 //! gyro and many short ones both fill every core. Inside a task, *spans* of
 //! consecutive revolutions (about [`SPAN_STARTS`] window starts, at least
-//! one revolution) are processed from their footprint, which includes the
+//! one revolution; [`SHORT_SPAN_REVS`] revolutions when they are short) are processed from their footprint, which includes the
 //! 2h halo: the stencil's scratch stays in L1/L2 and the data is read from
 //! memory once. Sample-major f32 input is handled in groups of up to
 //! [`GROUP`] gyros (one 64-byte line per row) by a blocked transpose of a

@@ -29,6 +29,13 @@
 //!   f64. A block sum of same-signed terms (the rate offset under a drift)
 //!   is within 12·2⁻²⁴ ≈ 7·10⁻⁷ relative worst case, ~10⁻⁷ typical; the tilt
 //!   sums err by ~10⁻⁷ of the tilt itself, far below 0.01 µrad.
+//! - Short revolutions (whole `n` ≤ [`vertical::MAX_N`]) go in groups of
+//!   `LANES` consecutive revolutions, one per lane ([`vertical`]): the same
+//!   f32 terms summed vertically, two sets of ≤ 4 per lane added once and
+//!   flushed to f64 every 8 window starts (≤ 5 roundings of a lane's f32
+//!   partial sum, against 12 above), the picks and predictor by the same
+//!   f64 arithmetic lane by lane. The revolutions around a group (partial,
+//!   remainders) and any span with a non-finite sample stay horizontal.
 //!
 //! - The compact form: for a span of whole even `n` whose every |D| is at
 //!   most [`COMPACT_LIMIT_RAD`] (1.7·10⁻² rad: any realistic bias at 2
