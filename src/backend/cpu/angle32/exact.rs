@@ -130,16 +130,37 @@ pub(super) unsafe fn even_body<S: Simd, const WRAP: bool>(
     }
 }
 
-/// One vector of per-sample steps at `i`.
+/// One vector of per-sample steps at `i`; returns the vector of steps
+/// times zero (NaN where a step is not finite), for the caller's finiteness test.
+///
+/// Where no lane's plain `d = fl(a − b)` exceeds a quarter period (always,
+/// unless the angle wraps at `P` and a lane is near a wrap), `d` is stored:
+/// it is the same number as [`step`]'s, since then `k = 0` and the exact
+/// pair is `d` plus its rounding error `r` (TwoSum), whose sum rounds back
+/// to `d` (`d` is the correctly rounded `a − b`). Elsewhere [`step`] itself.
 ///
 /// # Safety
 /// `x[i .. i + 1 + LANES]` readable, `steps[i .. i + LANES]` writable.
 #[inline(always)]
-pub(super) unsafe fn step_body<S: Simd, const WRAP: bool>(s: S, p: Ptrs, w: Wrap32, i: usize) {
+pub(super) unsafe fn step_body<S: Simd, const WRAP: bool>(
+    s: S,
+    p: Ptrs,
+    w: Wrap32,
+    i: usize,
+) -> S::V {
     // SAFETY: forwarded from the caller's contract.
     unsafe {
-        let v = step::<S, WRAP>(s, s.load_ptr(p.x.add(i + 1)), s.load_ptr(p.x.add(i)), w);
+        let (a, b) = (s.load_ptr(p.x.add(i + 1)), s.load_ptr(p.x.add(i)));
+        let d = s.sub(a, b);
+        let abs = s.and(d, s.splat(f32::from_bits(0x7fff_ffff)));
+        // −P_hi/4 < 0 is −|P_hi|/4 (exact: a power of two).
+        let v = if !WRAP || !s.any_above(abs, s.splat(-0.25 * w.neg_hi)) {
+            d
+        } else {
+            step::<S, WRAP>(s, a, b, w)
+        };
         s.store_ptr(p.steps.add(i), v);
+        s.mul(v, s.splat(0.0))
     }
 }
 
@@ -185,6 +206,163 @@ pub(super) unsafe fn frac_body<S: Simd, const WRAP: bool, const FULL_FRAC: bool>
         s.store_ptr(p.d1l.add(i), s.add(al, u1));
         s.store_ptr(p.d2h.add(i), bh);
         s.store_ptr(p.d2l.add(i), s.sub(bl, u1));
+    }
+}
+
+/// The constants of the fractional lags' compact pass (stored unit).
+#[derive(Clone, Copy)]
+pub(super) struct FracCompact {
+    /// The reference R and the bound on |D − R| ([`Compact::new`]).
+    c: Compact,
+    /// The offset form's bound on `|fl(hi − R)|`: `|R|/2.001`, rounded
+    /// down, so that passing it proves `hi − R` exact (see [`frac_compact_body`]).
+    sterbenz: f32,
+}
+
+impl FracCompact {
+    fn new(reference: f32, limit: f64) -> FracCompact {
+        let bound = f64::from(reference.abs()) / OFFSET_MARGIN;
+        let mut sterbenz = bound as f32;
+        if f64::from(sterbenz) > bound {
+            sterbenz = sterbenz.next_down();
+        }
+        FracCompact {
+            c: Compact::new(reference, limit),
+            sterbenz,
+        }
+    }
+}
+
+/// Fractional lags, compact form, one vector at window start `i`: stores
+/// `e₁ = D1 − R` in `d1h` and `e₂ = D2 − R` in `d2h` (one f32 each) and
+/// returns whether every lane is finite and within the bounds.
+///
+/// `D = (hi + lo) + u` with `hi + lo` the exact wrapped pair of the whole
+/// lag ([`two_diff`]) and `u` the interpolation, as [`frac_body`] computes
+/// them; here `e = fl(fl(hi − R) + l)`, `l = fl(lo + u)` (for D2, `l =
+/// fl(fl(lo + u₂) − u₁)`: the same `l` as the exact form's low part).
+/// `hi − R` is exact: trivially for `R = 0`; for the offset form because
+/// the test `|fl(hi − R)| ≤ |R|/2.001` (rounded down) bounds `|hi − R|`
+/// below `|R|/2`, so `hi` lies in `[R/2, 2R]` (Sterbenz). So `e` carries
+/// the exact form's error plus one rounding, `≤ 2⁻²⁴·|e|`.
+///
+/// # Safety
+/// As [`frac_body`] (`d1h`, `d2h` writable at `i .. i + LANES`).
+#[inline(always)]
+pub(super) unsafe fn frac_compact_body<
+    S: Simd,
+    const WRAP: bool,
+    const FULL_FRAC: bool,
+    const OFFSET: bool,
+>(
+    s: S,
+    p: Ptrs,
+    k: &Angle32,
+    w: Wrap32,
+    fc: FracCompact,
+    i: usize,
+) -> bool {
+    let (w1, w2) = (k.w1, k.w2);
+    let abs = |v| s.and(v, s.splat(f32::from_bits(0x7fff_ffff)));
+    let interp = |c: [f32; 3], j: usize| {
+        // SAFETY: j − 1 .. j + 1 + LANES lie in the readable steps (contract).
+        unsafe {
+            let st = p.steps.cast_const();
+            let v = s.mul(s.splat(c[0]), s.load_ptr(st.add(j - 1)));
+            let v = s.mul_add(s.splat(c[1]), s.load_ptr(st.add(j)), v);
+            s.mul_add(s.splat(c[2]), s.load_ptr(st.add(j + 1)), v)
+        }
+    };
+    // SAFETY: forwarded from the caller's contract.
+    unsafe {
+        let (x0, x1, x2) = (
+            s.load_ptr(p.x.add(i)),
+            s.load_ptr(p.x.add(i + w1)),
+            s.load_ptr(p.x.add(i + w2)),
+        );
+        let (ah, al) = two_diff::<S, WRAP>(s, x1, x0, w);
+        let (bh, bl) = two_diff::<S, WRAP>(s, x2, x1, w);
+        let u1 = interp(k.i1, i + w1);
+        let bl = if FULL_FRAC {
+            s.add(bl, interp(k.i2, i + w2))
+        } else {
+            bl
+        };
+        let (l1, l2) = (s.add(al, u1), s.sub(bl, u1));
+        let limit = s.splat(fc.c.limit);
+        let (e1, e2, ok) = if OFFSET {
+            let r = s.splat(fc.c.reference);
+            let (t1, t2) = (s.sub(ah, r), s.sub(bh, r));
+            let (e1, e2) = (s.add(t1, l1), s.add(t2, l2));
+            let st = s.splat(fc.sterbenz);
+            let ok = !s.any_above2(abs(e1), limit, abs(t1), st)
+                && !s.any_above2(abs(e2), limit, abs(t2), st);
+            (e1, e2, ok)
+        } else {
+            let (e1, e2) = (s.add(ah, l1), s.add(bh, l2));
+            (e1, e2, !s.any_above2(abs(e1), limit, abs(e2), limit))
+        };
+        s.store_ptr(p.d1h.add(i), e1);
+        s.store_ptr(p.d2h.add(i), e2);
+        ok
+    }
+}
+
+/// The fractional lags' compact pass over the `count` window starts
+/// ([`frac_compact_body`]): whether the compact form holds for all of
+/// them. It stops at the first vector that fails.
+///
+/// # Safety
+/// The contract of [`frac_body`] for every window start `i < count`.
+#[inline(always)]
+unsafe fn frac_compact_pass<S: Simd, const WRAP: bool, const FULL_FRAC: bool, const OFFSET: bool>(
+    s: S,
+    p: Ptrs,
+    k: &Angle32,
+    w: Wrap32,
+    fc: FracCompact,
+    count: usize,
+) -> bool {
+    if count < lanes(s) {
+        // SAFETY: i + 1 ≤ count: the caller's contract.
+        return (0..count).all(|i| unsafe {
+            frac_compact_body::<_, WRAP, FULL_FRAC, OFFSET>(Scalar, p, k, w, fc, i)
+        });
+    }
+    let last = count - lanes(s);
+    let mut i = 0;
+    while i <= last {
+        // SAFETY: i + LANES ≤ count: the caller's contract.
+        if !unsafe { frac_compact_body::<_, WRAP, FULL_FRAC, OFFSET>(s, p, k, w, fc, i) } {
+            return false;
+        }
+        i += lanes(s);
+    }
+    // SAFETY: as above for the (overlapping) last vector at count − LANES.
+    i == count || unsafe { frac_compact_body::<_, WRAP, FULL_FRAC, OFFSET>(s, p, k, w, fc, last) }
+}
+
+/// [`frac_compact_pass`] for the plan's lag mode and the form of `fc`.
+///
+/// # Safety
+/// As [`frac_compact_pass`].
+#[inline(always)]
+unsafe fn frac_compact<S: Simd, const WRAP: bool>(
+    s: S,
+    p: Ptrs,
+    k: &Angle32,
+    w: Wrap32,
+    fc: FracCompact,
+    count: usize,
+) -> bool {
+    // SAFETY: forwarded from the caller's contract.
+    unsafe {
+        match (k.mode == LagMode::BothFrac, fc.c.reference != 0.0) {
+            (true, true) => frac_compact_pass::<S, WRAP, true, true>(s, p, k, w, fc, count),
+            (true, false) => frac_compact_pass::<S, WRAP, true, false>(s, p, k, w, fc, count),
+            (false, true) => frac_compact_pass::<S, WRAP, false, true>(s, p, k, w, fc, count),
+            (false, false) => frac_compact_pass::<S, WRAP, false, false>(s, p, k, w, fc, count),
+        }
     }
 }
 
@@ -242,11 +420,33 @@ pub(super) fn differences_for<S: Simd, const WRAP: bool>(
         LagMode::HalfFrac | LagMode::BothFrac => {
             let nsteps = x.len() - 1;
             p.steps = b.steps.sized(nsteps).as_mut_ptr();
-            // SAFETY: i + LANES ≤ nsteps: loads end at x[nsteps] (the last
-            // sample), stores inside steps[..nsteps] (sized above).
-            for_each_vector!(s, nsteps, |l, i| unsafe {
-                step_body::<_, WRAP>(l, p, w, i)
-            });
+            // Every sample is in some step, and a non-finite sample makes
+            // its steps non-finite: `zero` stays 0 exactly when all are finite.
+            let mut zero = s.splat(0.0);
+            let mut zero_tail = 0.0f32;
+            if nsteps < lanes(s) {
+                for i in 0..nsteps {
+                    // SAFETY: i + 1 ≤ nsteps: the loads end at x[nsteps]
+                    // (the last sample), the store inside steps[..nsteps].
+                    zero_tail += unsafe { step_body::<_, WRAP>(Scalar, p, w, i) };
+                }
+            } else {
+                let mut i = 0;
+                while i + lanes(s) <= nsteps {
+                    prefetch(p.x.wrapping_add(i + PREFETCH_AHEAD));
+                    // SAFETY: i + LANES ≤ nsteps: the loads end at x[nsteps]
+                    // (the last sample), the stores inside steps[..nsteps]
+                    // (sized above).
+                    zero = s.add(zero, unsafe { step_body::<_, WRAP>(s, p, w, i) });
+                    i += lanes(s);
+                }
+                if i < nsteps {
+                    // SAFETY: as above, for the (overlapping) last vector.
+                    let v = unsafe { step_body::<_, WRAP>(s, p, w, nsteps - lanes(s)) };
+                    zero = s.add(zero, v);
+                }
+            }
+            let finite = (s.reduce4([zero, zero, zero, zero])[0] + f64::from(zero_tail)).is_finite();
             // The window starts read x up to i + 2h_whole (+ the steps up to
             // i + reach − 1 when 2h is fractional): inside x when i < count.
             // Exactly what the SAFETY comment below uses: the interpolation
@@ -268,6 +468,26 @@ pub(super) fn differences_for<S: Simd, const WRAP: bool>(
             p.d1l = b.d1l.sized(count + TAIL_PAD).as_mut_ptr();
             p.d2h = b.d2h.sized(count + TAIL_PAD).as_mut_ptr();
             p.d2l = b.d2l.sized(count + TAIL_PAD).as_mut_ptr();
+            // First the compact form (module docs), as for even lags: R = 0
+            // for a small D, else R = the span's first whole-lag difference
+            // (close to every D1 and D2 of the span: how close only decides
+            // whether the form holds), with the bound on |D − R| lowered to
+            // |R|/2.001. Only for finite spans: the compact form tells
+            // `span` that every sample is finite.
+            if finite {
+                let limit = COMPACT_LIMIT_RAD / k.scale;
+                let first = first_d(x, w1, k.wrap);
+                let (reference, fc) = if f64::from(first.abs()) <= 0.5 * limit {
+                    (0.0, FracCompact::new(0.0, limit))
+                } else {
+                    let bound = limit.min(f64::from(first.abs()) / OFFSET_MARGIN);
+                    (first, FracCompact::new(first, bound))
+                };
+                // SAFETY: the contract of `frac_body` for every i < count, as below.
+                if unsafe { frac_compact::<S, WRAP>(s, p, k, w, fc, count) } {
+                    return Some(reference);
+                }
+            }
             // SAFETY: i + LANES ≤ count: x reads end at count − 1 + 2h_whole <
             // x.len(); step reads at count + h_whole ≤ nsteps − 1 (HalfFrac: 2h
             // whole ≥ h_whole + 2) or count + 2h_whole ≤ nsteps − 1 (BothFrac:
