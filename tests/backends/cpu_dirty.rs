@@ -64,7 +64,9 @@ fn non_finite_samples_are_counted_and_contained() {
     for dtype in [Dtype::F32, Dtype::F64] {
         for quantity in [Quantity::Angle, Quantity::Rate, Quantity::DeltaAngle] {
             for layout in [Layout::GyroMajor, Layout::SampleMajor] {
-                for n in [50.0, 51.5] {
+                // Whole, h fractional and both fractional: a NaN stops the
+                // compact pass mid-span, and the span is redone exactly.
+                for n in [50.0, 51.0, 51.5] {
                     let mut case = Case::new(100.0 / n, 1200);
                     case.dtype = dtype;
                     case.quantity = quantity;

@@ -67,19 +67,30 @@ fn wrap_heavy_in_every_dtype() {
 /// the offset compact form (D within L' = min(L, |R|/2.001) of a reference
 /// R) or the exact pairs (anything else), `L` = `COMPACT_LIMIT_RAD`. Drifts
 /// that put D below L (plain), between L and 2L (offset with L' < L) and far
-/// above (offset) all agree with the reference at the usual tolerance;
-/// fractional lags (exact pairs throughout) at the same drifts too. (A
-/// realistic tilt spreads D by 4·amplitude ≪ L', so whole even lags reach
-/// the exact pairs through spans with a NaN sample: `tests/invalid_samples.rs`,
-/// `tests/cpu_edges.rs`.)
+/// above (offset) all agree with the reference at the usual tolerance, for
+/// whole and fractional lags (the fractional compact form stores D1 − R and
+/// D2 − R). At n = 5 the whole lags are 2 and 5 samples: with a drift the
+/// second whole-lag difference is 3/2 of R, so the offset form's Sterbenz
+/// test on `hi − R` fails and those spans take the exact pairs; at n = 4.5
+/// (2 and 4) it is R and the offset form holds with a ninth of each D
+/// interpolated. (A realistic tilt spreads D by 4·amplitude
+/// ≪ L', so the exact pairs are reached through spans with a NaN sample:
+/// `tests/invalid_samples.rs`, `tests/cpu_dirty.rs`, `tests/cpu_edges.rs`.)
 #[test]
 fn every_compact_form_and_the_exact_fallback_agree() {
     use spinoff::backend::cpu::COMPACT_LIMIT_RAD as L;
     // Whole even n (one difference array, the compact forms), odd n (h
     // fractional) and fractional n (both lags fractional).
-    for n in [50.0, 2000.0, 51.0, 50.6, 2000.4] {
+    for n in [50.0, 2000.0, 51.0, 50.6, 2000.4, 5.0, 4.5] {
         let half_period_s = n / 200.0;
         for d_over_l in [0.5, 1.5, 2.5, 10.0, 100.0] {
+            // At n ≤ 5 a drift of 100·L per half period is 0.67 rad per
+            // sample: the exact form's interpolation error, ≲ 2·2⁻²⁴ of a
+            // step (8·10⁻⁸ rad of D), is then above the target (a known
+            // limit of the f32 steps, not this test's subject).
+            if n < 10.0 && d_over_l > 10.0 {
+                continue;
+            }
             let revs = if n > 1000.0 { 6 } else { 40 };
             let mut case = Case::new(100.0 / n, (n * revs as f64) as usize + 17);
             case.drift = d_over_l * L / half_period_s;

@@ -1,6 +1,8 @@
 //! Stage 1 of the f32 kernel, exact: the wrapped first differences of a
 //! span as unevaluated f32 pairs (TwoSum with a split period), whole and
-//! fractional lags, and the dispatch to the compact forms ([`super::compact`]).
+//! fractional lags, the compact form of the fractional lags
+//! ([`frac_compact_body`]), and the dispatch to the compact forms of whole
+//! lags ([`super::compact`]).
 
 use super::compact::{Compact, compact_pass, first_d};
 use super::*;
@@ -308,38 +310,119 @@ pub(super) unsafe fn frac_compact_body<
     }
 }
 
+/// The per-sample steps of a span, computed in order and ahead of their
+/// readers: `steps[..done]` are stored. A step vector is read by the
+/// window starts up to `reach + LANES` before it, so the compact pass
+/// keeps [`STEPS_AHEAD`] vectors more in hand: its loads then find the
+/// steps in L1 rather than in a store still in flight, and the span's
+/// samples are read from memory while the pass computes.
+struct StepPass<S: Simd> {
+    done: usize,
+    nsteps: usize,
+    /// The sum of every step vector times 0 ([`step_body`]).
+    zero: S::V,
+    zero_tail: f32,
+}
+
+/// Step vectors the compact pass computes beyond what it reads.
+const STEPS_AHEAD: usize = 4;
+
+impl<S: Simd> StepPass<S> {
+    fn new(s: S, nsteps: usize) -> StepPass<S> {
+        StepPass {
+            done: 0,
+            nsteps,
+            zero: s.splat(0.0),
+            zero_tail: 0.0,
+        }
+    }
+
+    /// Stores the steps up to `target` (at most all of them).
+    ///
+    /// # Safety
+    /// `x[..nsteps + 1]` readable, `steps[..nsteps]` writable and read by
+    /// nothing else while this runs.
+    #[inline(always)]
+    unsafe fn to<const WRAP: bool>(&mut self, s: S, p: Ptrs, w: Wrap32, target: usize) {
+        let target = target.min(self.nsteps);
+        if self.nsteps < lanes(s) {
+            while self.done < target {
+                // SAFETY: done + 1 ≤ nsteps: the loads end at x[nsteps], the
+                // store inside steps[..nsteps] (the contract).
+                self.zero_tail += unsafe { step_body::<_, WRAP>(Scalar, p, w, self.done) };
+                self.done += 1;
+            }
+            return;
+        }
+        while self.done < target {
+            // The last vector overlaps the previous one (the same values).
+            let at = self.done.min(self.nsteps - lanes(s));
+            prefetch(p.x.wrapping_add(at + PREFETCH_AHEAD));
+            // SAFETY: at + LANES ≤ nsteps: the loads end at x[nsteps], the
+            // stores inside steps[..nsteps] (the contract).
+            self.zero = s.add(self.zero, unsafe { step_body::<_, WRAP>(s, p, w, at) });
+            self.done = at + lanes(s);
+        }
+    }
+
+    /// Whether every step stored so far is finite (once all are: whether
+    /// every sample is, or a difference of finite samples overflowed).
+    fn finite(&self, s: S) -> bool {
+        let z = self.zero;
+        (s.reduce4([z, z, z, z])[0] + f64::from(self.zero_tail)).is_finite()
+    }
+}
+
 /// The fractional lags' compact pass over the `count` window starts
-/// ([`frac_compact_body`]): whether the compact form holds for all of
-/// them. It stops at the first vector that fails.
+/// ([`frac_compact_body`]), with the steps computed just ahead: whether
+/// the compact form holds for all of them. It stops at the first vector
+/// that fails; either way, every step is stored when it returns.
 ///
 /// # Safety
-/// The contract of [`frac_body`] for every window start `i < count`.
+/// The contract of [`frac_body`] for every window start `i < count`, and
+/// that of [`StepPass::to`].
 #[inline(always)]
-unsafe fn frac_compact_pass<S: Simd, const WRAP: bool, const FULL_FRAC: bool, const OFFSET: bool>(
+unsafe fn frac_compact_pass<
+    S: Simd,
+    const WRAP: bool,
+    const FULL_FRAC: bool,
+    const OFFSET: bool,
+>(
     s: S,
     p: Ptrs,
     k: &Angle32,
     w: Wrap32,
     fc: FracCompact,
     count: usize,
+    steps: &mut StepPass<S>,
 ) -> bool {
-    if count < lanes(s) {
-        // SAFETY: i + 1 ≤ count: the caller's contract.
-        return (0..count).all(|i| unsafe {
+    // SAFETY (every block below): i + LANES ≤ count (or i + 1 ≤ count for
+    // one lane) is the caller's contract; the steps the bodies read, below
+    // i + reach + LANES, are stored first.
+    let ok = if count < lanes(s) {
+        unsafe { steps.to::<WRAP>(s, p, w, usize::MAX) };
+        (0..count).all(|i| unsafe {
             frac_compact_body::<_, WRAP, FULL_FRAC, OFFSET>(Scalar, p, k, w, fc, i)
-        });
-    }
-    let last = count - lanes(s);
-    let mut i = 0;
-    while i <= last {
-        // SAFETY: i + LANES ≤ count: the caller's contract.
-        if !unsafe { frac_compact_body::<_, WRAP, FULL_FRAC, OFFSET>(s, p, k, w, fc, i) } {
-            return false;
+        })
+    } else {
+        let ahead = k.reach + (1 + STEPS_AHEAD) * lanes(s);
+        let last = count - lanes(s);
+        let mut i = 0;
+        let mut ok = true;
+        while i <= last {
+            unsafe { steps.to::<WRAP>(s, p, w, i + ahead) };
+            if !unsafe { frac_compact_body::<_, WRAP, FULL_FRAC, OFFSET>(s, p, k, w, fc, i) } {
+                ok = false;
+                break;
+            }
+            i += lanes(s);
         }
-        i += lanes(s);
-    }
-    // SAFETY: as above for the (overlapping) last vector at count − LANES.
-    i == count || unsafe { frac_compact_body::<_, WRAP, FULL_FRAC, OFFSET>(s, p, k, w, fc, last) }
+        ok && (i == count
+            || unsafe { frac_compact_body::<_, WRAP, FULL_FRAC, OFFSET>(s, p, k, w, fc, last) })
+    };
+    // SAFETY: the caller's contract.
+    unsafe { steps.to::<WRAP>(s, p, w, usize::MAX) };
+    ok
 }
 
 /// [`frac_compact_pass`] for the plan's lag mode and the form of `fc`.
@@ -354,14 +437,21 @@ unsafe fn frac_compact<S: Simd, const WRAP: bool>(
     w: Wrap32,
     fc: FracCompact,
     count: usize,
+    steps: &mut StepPass<S>,
 ) -> bool {
     // SAFETY: forwarded from the caller's contract.
     unsafe {
         match (k.mode == LagMode::BothFrac, fc.c.reference != 0.0) {
-            (true, true) => frac_compact_pass::<S, WRAP, true, true>(s, p, k, w, fc, count),
-            (true, false) => frac_compact_pass::<S, WRAP, true, false>(s, p, k, w, fc, count),
-            (false, true) => frac_compact_pass::<S, WRAP, false, true>(s, p, k, w, fc, count),
-            (false, false) => frac_compact_pass::<S, WRAP, false, false>(s, p, k, w, fc, count),
+            (true, true) => frac_compact_pass::<S, WRAP, true, true>(s, p, k, w, fc, count, steps),
+            (true, false) => {
+                frac_compact_pass::<S, WRAP, true, false>(s, p, k, w, fc, count, steps)
+            }
+            (false, true) => {
+                frac_compact_pass::<S, WRAP, false, true>(s, p, k, w, fc, count, steps)
+            }
+            (false, false) => {
+                frac_compact_pass::<S, WRAP, false, false>(s, p, k, w, fc, count, steps)
+            }
         }
     }
 }
@@ -420,33 +510,6 @@ pub(super) fn differences_for<S: Simd, const WRAP: bool>(
         LagMode::HalfFrac | LagMode::BothFrac => {
             let nsteps = x.len() - 1;
             p.steps = b.steps.sized(nsteps).as_mut_ptr();
-            // Every sample is in some step, and a non-finite sample makes
-            // its steps non-finite: `zero` stays 0 exactly when all are finite.
-            let mut zero = s.splat(0.0);
-            let mut zero_tail = 0.0f32;
-            if nsteps < lanes(s) {
-                for i in 0..nsteps {
-                    // SAFETY: i + 1 ≤ nsteps: the loads end at x[nsteps]
-                    // (the last sample), the store inside steps[..nsteps].
-                    zero_tail += unsafe { step_body::<_, WRAP>(Scalar, p, w, i) };
-                }
-            } else {
-                let mut i = 0;
-                while i + lanes(s) <= nsteps {
-                    prefetch(p.x.wrapping_add(i + PREFETCH_AHEAD));
-                    // SAFETY: i + LANES ≤ nsteps: the loads end at x[nsteps]
-                    // (the last sample), the stores inside steps[..nsteps]
-                    // (sized above).
-                    zero = s.add(zero, unsafe { step_body::<_, WRAP>(s, p, w, i) });
-                    i += lanes(s);
-                }
-                if i < nsteps {
-                    // SAFETY: as above, for the (overlapping) last vector.
-                    let v = unsafe { step_body::<_, WRAP>(s, p, w, nsteps - lanes(s)) };
-                    zero = s.add(zero, v);
-                }
-            }
-            let finite = (s.reduce4([zero, zero, zero, zero])[0] + f64::from(zero_tail)).is_finite();
             // The window starts read x up to i + 2h_whole (+ the steps up to
             // i + reach − 1 when 2h is fractional): inside x when i < count.
             // Exactly what the SAFETY comment below uses: the interpolation
@@ -472,21 +535,22 @@ pub(super) fn differences_for<S: Simd, const WRAP: bool>(
             // for a small D, else R = the span's first whole-lag difference
             // (close to every D1 and D2 of the span: how close only decides
             // whether the form holds), with the bound on |D − R| lowered to
-            // |R|/2.001. Only for finite spans: the compact form tells
-            // `span` that every sample is finite.
-            if finite {
-                let limit = COMPACT_LIMIT_RAD / k.scale;
-                let first = first_d(x, w1, k.wrap);
-                let (reference, fc) = if f64::from(first.abs()) <= 0.5 * limit {
-                    (0.0, FracCompact::new(0.0, limit))
-                } else {
-                    let bound = limit.min(f64::from(first.abs()) / OFFSET_MARGIN);
-                    (first, FracCompact::new(first, bound))
-                };
-                // SAFETY: the contract of `frac_body` for every i < count, as below.
-                if unsafe { frac_compact::<S, WRAP>(s, p, k, w, fc, count) } {
-                    return Some(reference);
-                }
+            // |R|/2.001. It also stores every step, which proves the
+            // samples finite (the compact form tells `span` they are).
+            let limit = COMPACT_LIMIT_RAD / k.scale;
+            let first = first_d(x, w1, k.wrap);
+            let (reference, fc) = if f64::from(first.abs()) <= 0.5 * limit {
+                (0.0, FracCompact::new(0.0, limit))
+            } else {
+                let bound = limit.min(f64::from(first.abs()) / OFFSET_MARGIN);
+                (first, FracCompact::new(first, bound))
+            };
+            let mut steps = StepPass::new(s, nsteps);
+            // SAFETY: the contract of `frac_body` for every i < count, as
+            // below; x[..nsteps + 1] is x, steps[..nsteps] sized above.
+            let compact = unsafe { frac_compact::<S, WRAP>(s, p, k, w, fc, count, &mut steps) };
+            if compact && steps.finite(s) {
+                return Some(reference);
             }
             // SAFETY: i + LANES ≤ count: x reads end at count − 1 + 2h_whole <
             // x.len(); step reads at count + h_whole ≤ nsteps − 1 (HalfFrac: 2h

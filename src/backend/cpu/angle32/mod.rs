@@ -23,7 +23,9 @@
 //!   cubic Lagrange form, written on differences from the base `θ[j]`); each
 //!   step is the exact wrapped pair rounded once, and the terms are added to
 //!   `lo` in f32: error ≲ 2·2⁻²⁴ of one sample step (10⁻⁹ rad at 0.1 rad
-//!   per sample).
+//!   per sample). Where no lane's plain `fl(θ[k+1] − θ[k])` exceeds a
+//!   quarter period that difference is the step: with `k = 0` the exact
+//!   pair is it plus its TwoSum error, which rounds back to it.
 //! - Sums: f32 lanes over blocks of at most [`BLOCK`] window starts
 //!   (≤ 8 additions per lane), reduced pairwise (≤ 4 more) and flushed to
 //!   f64. A block sum of same-signed terms (the rate offset under a drift)
@@ -54,6 +56,20 @@
 //!   R cancels exactly from `y₄ = e(i+h) − e(i)`, and the rate sum gets
 //!   `2R` per window start back in f64. One array and one rounding instead
 //!   of two, as for a small D.
+//! - The fractional compact form: the same test and the same choice of R
+//!   (the span's first whole-lag difference) for `HalfFrac`/`BothFrac`,
+//!   storing `e₁ = D1 − R` and `e₂ = D2 − R` (two arrays instead of four).
+//!   Each is `e = fl(t + l)` from the exact form's own parts: `t = hi − R`,
+//!   `l` the low part the exact form stores (`lo + u₁`, resp. `(lo + u₂) −
+//!   u₁`). `t` is exact: trivially for R = 0; else the pass tests
+//!   `|fl(hi − R)| ≤ S = fl↓(|R|/2.001)`, which bounds the exact
+//!   `|hi − R| ≤ S/(1 − 2⁻²⁴) < |R|/2`, so `hi ∈ [R/2, 2R]` (Sterbenz). So
+//!   `e` is the exact form's `D − R` rounded once more, `≤ 2⁻²⁴·|e| ≤
+//!   2⁻²⁴·L`: the tilt moves by ≤ 10⁻⁹ rad as for whole lags, and the
+//!   interpolation's own error is the exact form's (above). A span any of
+//!   whose `|e|` exceeds L (or whose steps are not all finite: every
+//!   sample is in a step, so finite steps prove finite samples) is redone
+//!   with the exact pairs.
 //!
 //! Condition (as in METHOD §7): `|θ(t+h) − θ(t)| < π` (half the wrap period),
 //! so that `wrap(θ(t+h) − θ(t))` equals the reference's per-sample unwrap.
@@ -67,12 +83,11 @@ use crate::plan::{Lag, Plan, Revolution};
 pub const BLOCK: usize = 64;
 
 /// The compact form (one rounded f32 per difference, no low parts) is used
-/// for a span of whole even `n` when every |D| ≤ this bound (rad). Its error,
+/// for a span when every |D| (or |D − R|) ≤ this bound (rad). Its error,
 /// ≤ 2⁻²⁴·|D| per difference, then moves the least-squares tilt by at most
 /// 2⁻²⁴·max|D| ≤ 10⁻⁹ rad (a tenth of the target) and the rate sums by
 /// 6·10⁻⁸ relative. It covers rate offsets up to ~0.07 rad/s at 2 rotations/s
-/// (any gyro's bias); faster drifts, wrap-heavy data and fractional lags use
-/// the exact pairs.
+/// (any gyro's bias); faster drifts and wrap-heavy data use the exact pairs.
 pub const COMPACT_LIMIT_RAD: f64 = 1e-9 * 16_777_216.0;
 
 /// The offset form bounds |D − R| by |R|/2 (Sterbenz for `hi − R`) and its
@@ -461,15 +476,19 @@ mod tests {
 
     #[test]
     fn fractional_lags_from_a_plan_pass_the_kernel_asserts() {
-        // n = 51 (h fractional, 2h whole) and n = 50.6 (both fractional).
+        // n = 51 (h fractional, 2h whole) and n = 50.6 (both fractional):
+        // constant samples take the compact form (every D is 0, R = 0), a
+        // NaN sample (the last, read through the steps) the exact pairs.
         for rate in [100.0 / 51.0, 100.0 / 50.6] {
             let (k, _) = kernel(rate);
-            let x = vec![0.5f32; 400];
+            let mut x = vec![0.5f32; 400];
             let count = x.len() - k.reach;
-            assert_eq!(
-                differences(Scalar, &k, &x, count, &mut Buffers::default()),
-                None
-            );
+            let mut b = Buffers::default();
+            assert_eq!(differences(Scalar, &k, &x, count, &mut b), Some(0.0));
+            assert!(b.d1h[..count].iter().all(|&e| e == 0.0));
+            assert!(b.d2h[..count].iter().all(|&e| e == 0.0));
+            x[399] = f32::NAN;
+            assert_eq!(differences(Scalar, &k, &x, count, &mut b), None);
         }
     }
 
