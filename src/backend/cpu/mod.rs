@@ -323,8 +323,9 @@ impl Task {
 /// tasks are interleaved, segment by segment, so that neighbouring tasks —
 /// run one after the other by a rayon worker — read the same rows while
 /// they are still cached, instead of each group fetching them again (and
-/// its neighbours' lines with them) from memory. (Measured on the bench's
-/// 64 gyros at h = 25: 15–20 % less CPU time in the kernel.)
+/// its neighbours' lines with them) from memory. (The bench's 64 gyros at
+/// h = 25 on a loaded 2-vCPU machine: 7 % less kernel CPU time, median of
+/// six interleaved rounds; outputs byte-identical.)
 fn tasks(jobs: &[Job<'_>]) -> Vec<Task> {
     let mut out = Vec::new();
     let mut groups: Vec<std::vec::IntoIter<Task>> = Vec::new();
