@@ -1,5 +1,6 @@
 //! The pipeline: recording → plans → backend statistics → solve → [`Results`].
 
+use std::ops::Range;
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -255,8 +256,7 @@ pub fn process(
             .for_each(|(part, plan)| uncertainty::annotate_gyro(part, plan));
     }
     let index_of = |name: &str| m.gyro.iter().position(|g| g.name == name);
-    let mut pairs = Vec::new();
-    let mut pair_summaries = Vec::new();
+    let mut members = Vec::with_capacity(m.pair.len());
     for (p, entry) in m.pair.iter().enumerate() {
         // Manifest::validate guarantees both names exist.
         let (Some(f), Some(r)) = (index_of(&entry.forward), index_of(&entry.reverse)) else {
@@ -265,14 +265,31 @@ pub fn process(
                 format!("pair {p}: unknown gyro"),
             ));
         };
-        let prs = solve::pair_rows(
-            p as u32,
-            (&plans[f], &rows[per_gyro[f].clone()]),
-            (&plans[r], &rows[per_gyro[r].clone()]),
-            site,
-        );
-        pair_summaries.push(pair_summary(entry, &prs));
+        members.push((f, r));
+    }
+    // The pairs in parallel, each with its summary; then one table, in
+    // pair order.
+    let per_pair: Vec<(Vec<PairRow>, PairSummary)> = m
+        .pair
+        .par_iter()
+        .zip(&members)
+        .enumerate()
+        .map(|(p, (entry, &(f, r)))| {
+            let prs = solve::pair_rows(
+                p as u32,
+                (&plans[f], &rows[per_gyro[f].clone()]),
+                (&plans[r], &rows[per_gyro[r].clone()]),
+                site,
+            );
+            let summary = pair_summary(entry, &prs);
+            (prs, summary)
+        })
+        .collect();
+    let mut pairs = crate::memory::large_vec(per_pair.iter().map(|(prs, _)| prs.len()).sum());
+    let mut pair_summaries = Vec::with_capacity(per_pair.len());
+    for (prs, summary) in per_pair {
         pairs.extend(prs);
+        pair_summaries.push(summary);
     }
 
     let gyros = m
@@ -315,6 +332,23 @@ pub fn process(
         pairs,
         summary,
     })
+}
+
+/// Each gyro's range of `rows` (gyros `0..gyros`) when the rows are
+/// gyro-major — their `gyro` never decreases, as [`process`] makes them —
+/// and `None` otherwise (then a caller filters the table by gyro).
+pub fn gyro_ranges(rows: &[RevolutionRow], gyros: usize) -> Option<Vec<Range<usize>>> {
+    if !rows.par_windows(2).all(|w| w[0].gyro <= w[1].gyro) {
+        return None;
+    }
+    Some(
+        (0..gyros)
+            .map(|g| {
+                let g = u32::try_from(g).unwrap_or(u32::MAX);
+                rows.partition_point(|r| r.gyro < g)..rows.partition_point(|r| r.gyro <= g)
+            })
+            .collect(),
+    )
 }
 
 /// One pair's summary over its rows, with the north finding.
@@ -392,7 +426,8 @@ impl North {
 
 /// One gyro's summary over its rows.
 fn gyro_summary(g: &crate::manifest::GyroEntry, plan: &Plan, rs: &[RevolutionRow]) -> GyroSummary {
-    let [fx, fz, tz, tx, tzu, txu, rate, residual] = solve::column_stats(
+    let (mut complete, mut invalid, mut timing_flagged) = (0, 0, 0);
+    let [fx, fz, tz, tx, tzu, txu, rate, residual] = solve::column_stats_and(
         rs,
         |r| r.complete && r.valid,
         |r| {
@@ -407,14 +442,13 @@ fn gyro_summary(g: &crate::manifest::GyroEntry, plan: &Plan, rs: &[RevolutionRow
                 r.residual_urad,
             ]
         },
+        |r| {
+            complete += usize::from(r.complete);
+            invalid += usize::from(!r.valid);
+            timing_flagged += usize::from(!r.timing_ok);
+        },
     );
     let last = rs.iter().rev().find(|r| r.attitude_x_urad.is_finite());
-    let (mut complete, mut invalid, mut timing_flagged) = (0, 0, 0);
-    for r in rs {
-        complete += usize::from(r.complete);
-        invalid += usize::from(!r.valid);
-        timing_flagged += usize::from(!r.timing_ok);
-    }
     GyroSummary {
         name: g.name.clone(),
         rotation_hz: g.rotation_hz,

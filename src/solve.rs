@@ -640,37 +640,53 @@ pub fn column_stats<R, const N: usize>(
     keep: impl Fn(&R) -> bool,
     columns: impl Fn(&R) -> [f64; N],
 ) -> [Stat; N] {
+    column_stats_and(rows, keep, columns, |_| {})
+}
+
+/// [`column_stats`], calling `each` with every row (kept or not) in the
+/// same pass, for what else a caller counts.
+pub fn column_stats_and<R, const N: usize>(
+    rows: &[R],
+    keep: impl Fn(&R) -> bool,
+    columns: impl Fn(&R) -> [f64; N],
+    mut each: impl FnMut(&R),
+) -> [Stat; N] {
+    // The finite values of each column, gathered in one pass over the rows
+    // (which sums them, in row order), then a tight second pass per column:
+    // the same operations in the same order as a second pass over the
+    // rows, without reading every row again (at 5 M rows of 200 B the
+    // passes over the table, not the arithmetic, were the cost).
+    let mut values: [Vec<f64>; N] = std::array::from_fn(|_| Vec::with_capacity(rows.len()));
     let mut sum = [0.0f64; N];
-    let mut count = [0usize; N];
-    for r in rows.iter().filter(|r| keep(r)) {
-        for ((s, c), x) in sum.iter_mut().zip(&mut count).zip(columns(r)) {
+    for r in rows {
+        each(r);
+        if !keep(r) {
+            continue;
+        }
+        for ((s, v), x) in sum.iter_mut().zip(&mut values).zip(columns(r)) {
             if x.is_finite() {
                 *s += x;
-                *c += 1;
+                v.push(x);
             }
         }
     }
-    let mean: [f64; N] = std::array::from_fn(|i| sum[i] / count[i] as f64);
-    let mut sem: [uncertainty::Sem; N] =
-        std::array::from_fn(|i| uncertainty::Sem::new(count[i], mean[i]));
-    let mut dev = [0.0f64; N];
-    for r in rows.iter().filter(|r| keep(r)) {
-        for (((d, m), x), e) in dev.iter_mut().zip(&mean).zip(columns(r)).zip(&mut sem) {
-            if x.is_finite() {
-                *d += (x - m) * (x - m);
-                e.push(x);
-            }
+    std::array::from_fn(|i| {
+        let v = &values[i];
+        let count = v.len();
+        let mean = sum[i] / count as f64;
+        // Σ (x − mean)² in order, for the standard deviation and the SEM.
+        let mut sem = uncertainty::Sem::new(count, mean);
+        sem.push_all(v);
+        let dev = sem.sum_sq_dev();
+        Stat {
+            mean: if count == 0 { f64::NAN } else { mean },
+            std: if count > 1 {
+                (dev / (count - 1) as f64).sqrt()
+            } else {
+                f64::NAN
+            },
+            count,
+            sem: sem.finish(),
         }
-    }
-    let mut sem = sem.into_iter();
-    std::array::from_fn(|i| Stat {
-        mean: if count[i] == 0 { f64::NAN } else { mean[i] },
-        std: if count[i] > 1 {
-            (dev[i] / (count[i] - 1) as f64).sqrt()
-        } else {
-            f64::NAN
-        },
-        count: count[i],
-        sem: sem.next().map_or(f64::NAN, uncertainty::Sem::finish),
     })
 }

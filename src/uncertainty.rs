@@ -285,30 +285,29 @@ pub fn annotate_gyro(rows: &mut [RevolutionRow], plan: &Plan) {
     // partial ones need their revolution located and their own kernel.
     let n = plan.samples_per_revolution();
     let full = fit_noise(n.round().max(4.0) as usize, n, 0.0);
-    let fits: Vec<FitNoise> = rows
-        .iter()
-        .enumerate()
-        .map(|(k, r)| {
-            if r.complete {
-                full
-            } else {
-                noise(&revs.get(k))
-            }
-        })
-        .collect();
-    // N²Δt estimates from each valid revolution's residual.
-    let est: Vec<Option<f64>> = rows
-        .iter()
-        .zip(&fits)
-        .map(|(r, f)| {
-            let res = r.residual_urad * 1e-6;
-            (r.valid && res.is_finite() && f.residual2 > 0.0).then(|| res * res / f.residual2)
-        })
-        .collect();
+    // No per-row vectors: at 2 rotations/s a gyro has ~10⁵ rows, and fresh
+    // memory for them cost more than the arithmetic.
+    let fit_of = |k: usize, r: &RevolutionRow| {
+        if r.complete {
+            full
+        } else {
+            noise(&revs.get(k))
+        }
+    };
+    // The N²Δt estimate from row k's residual, when it has one.
+    let est_of = |k: usize, r: &RevolutionRow| {
+        let f = fit_of(k, r);
+        let res = r.residual_urad * 1e-6;
+        (r.valid && res.is_finite() && f.residual2 > 0.0).then(|| res * res / f.residual2)
+    };
     let w = plan.omega_r().abs() * RAD_S_TO_DEG_H;
     let dof = ResidualDof::new(plan.samples_per_revolution());
     // The pool of row k is est[k − POOL ..= k + POOL]: a sliding sum (an
-    // O(1) update per row; at 2 rotations/s a recording has millions).
+    // O(1) update per row; at 2 rotations/s a recording has millions). The
+    // estimates in the window are kept in a ring: est[j] at j mod RING,
+    // which still holds est[k − POOL − 1] when est[k + POOL] is stored.
+    const RING: usize = 2 * POOL + 2;
+    let mut ring = [None; RING];
     let (mut sum, mut count) = (0.0f64, 0usize);
     let mut add = |e: Option<f64>, sign: f64| {
         if let Some(e) = e {
@@ -317,43 +316,57 @@ pub fn annotate_gyro(rows: &mut [RevolutionRow], plan: &Plan) {
         }
         (sum, count)
     };
-    for e in est.iter().take(POOL) {
-        add(*e, 1.0);
+    for (j, r) in rows.iter().enumerate().take(POOL) {
+        ring[j % RING] = est_of(j, r);
+        add(ring[j % RING], 1.0);
     }
     let mut t_cache: Vec<f64> = Vec::new();
-    for (k, row) in rows.iter_mut().enumerate() {
-        if let Some(e) = est.get(k + POOL) {
-            add(*e, 1.0);
+    // Fills the σ columns of rows[done..end]: called by the attitude
+    // integration just before it reads a row's σ, so that both run in one
+    // pass over the rows (each row's σ needs only the residuals and
+    // validity of rows within POOL, which the integration does not touch).
+    let mut done = 0usize;
+    let mut fill_to = |rows: &mut [RevolutionRow], end: usize| {
+        while done < end.min(rows.len()) {
+            let k = done;
+            done += 1;
+            if let Some(r) = rows.get(k + POOL) {
+                let j = k + POOL;
+                ring[j % RING] = est_of(j, r);
+                add(ring[j % RING], 1.0);
+            }
+            if k > POOL {
+                add(ring[(k - POOL - 1) % RING], -1.0);
+            }
+            let (s, pooled) = add(None, 1.0);
+            let row = &mut rows[k];
+            let n2 = if row.valid && pooled > 0 {
+                s.max(0.0) / pooled as f64
+            } else {
+                f64::NAN
+            };
+            // ± σ as a 68.27 % interval despite the N² estimate's own noise
+            // (one factor per pool size, computed once).
+            if t_cache.len() <= pooled {
+                t_cache.extend((t_cache.len()..=pooled).map(|m| t_factor(dof.pooled(m))));
+            }
+            let t = t_cache[pooled];
+            let fit = fit_of(k, row);
+            let (sc, ss) = (t * (n2 * fit.var_c).sqrt(), t * (n2 * fit.var_s).sqrt());
+            row.tilt_z_sigma_urad = sc * 1e6;
+            row.tilt_x_sigma_urad = ss * 1e6;
+            row.frame_rate_x_sigma_deg_h = sc * w;
+            row.frame_rate_z_sigma_deg_h = ss * w;
         }
-        if k > POOL {
-            add(est[k - POOL - 1], -1.0);
-        }
-        let (s, pooled) = add(None, 1.0);
-        let n2 = if row.valid && pooled > 0 {
-            s.max(0.0) / pooled as f64
-        } else {
-            f64::NAN
-        };
-        // ± σ as a 68.27 % interval despite the N² estimate's own noise
-        // (one factor per pool size, computed once).
-        if t_cache.len() <= pooled {
-            t_cache.extend((t_cache.len()..=pooled).map(|m| t_factor(dof.pooled(m))));
-        }
-        let t = t_cache[pooled];
-        let (sc, ss) = (
-            t * (n2 * fits[k].var_c).sqrt(),
-            t * (n2 * fits[k].var_s).sqrt(),
-        );
-        row.tilt_z_sigma_urad = sc * 1e6;
-        row.tilt_x_sigma_urad = ss * 1e6;
-        row.frame_rate_x_sigma_deg_h = sc * w;
-        row.frame_rate_z_sigma_deg_h = ss * w;
-    }
-    integrate_attitude(
+    };
+    integrate_attitude_with(
         rows,
         plan.period_s(),
         neighbour_correlation(plan.samples_per_revolution()),
+        &mut fill_to,
     );
+    // (rows after the last one the integration read, or all when none is usable)
+    fill_to(rows, rows.len());
 }
 
 /// The noise of the N² estimate (module docs): under ARW, the normalised
@@ -485,21 +498,28 @@ impl RateRow for crate::solve::PairRow {
 /// `period_s` per revolution, `rho` the correlation of neighbouring
 /// revolutions' rates. Rows before the first usable one get NaN.
 pub fn integrate_attitude<R: RateRow>(rows: &mut [R], period_s: f64, rho: f64) {
+    integrate_attitude_with(rows, period_s, rho, |_, _| {});
+}
+
+/// [`integrate_attitude`], calling `ready(rows, end)` before it reads the
+/// rates of any row below `end`, so that a caller can fill them in the same
+/// pass ([`annotate_gyro`]'s σ). Rows it never reads are left to the caller.
+fn integrate_attitude_with<R: RateRow>(
+    rows: &mut [R],
+    period_s: f64,
+    rho: f64,
+    mut ready: impl FnMut(&mut [R], usize),
+) {
     let Some(first) = rows.iter().position(R::usable) else {
         for r in rows.iter_mut() {
             r.set_attitude([f64::NAN; 2], [f64::NAN; 2], false);
         }
         return;
     };
-    // The nearest usable rates after each position, for bridging.
-    let mut next: Vec<Option<([f64; 2], [f64; 2])>> = vec![None; rows.len() + 1];
-    for k in (0..rows.len()).rev() {
-        next[k] = if rows[k].usable() {
-            Some(rows[k].rates())
-        } else {
-            next[k + 1]
-        };
-    }
+    // The nearest usable row after the current one, for bridging: found
+    // when a bridge needs it, and only ever moving forward (rows.len():
+    // none), so one pass in all and no per-row vector.
+    let mut next_usable = 0usize;
     let to_urad = period_s / RAD_S_TO_DEG_H * 1e6;
     let mut att = [0.0f64; 2];
     let mut var = [0.0f64; 2];
@@ -511,12 +531,23 @@ pub fn integrate_attitude<R: RateRow>(rows: &mut [R], period_s: f64, rho: f64) {
             rows[k].set_attitude([f64::NAN; 2], [f64::NAN; 2], false);
             continue;
         }
-        let own = rows[k].usable().then(|| rows[k].rates());
+        let usable = rows[k].usable();
+        if usable {
+            ready(rows, k + 1);
+        }
+        let own = usable.then(|| rows[k].rates());
         let (rate, sigma) = match own {
             Some(r) => r,
             None => {
                 bridged = true;
-                match (prev, next[k + 1]) {
+                if next_usable <= k {
+                    next_usable = (k + 1..rows.len())
+                        .find(|&j| rows[j].usable())
+                        .unwrap_or(rows.len());
+                }
+                ready(rows, next_usable + 1);
+                let next = rows.get(next_usable).map(R::rates);
+                match (prev, next) {
                     (Some(a), Some(b)) => (
                         [0.5 * (a.0[0] + b.0[0]), 0.5 * (a.0[1] + b.0[1])],
                         [a.1[0].max(b.1[0]), a.1[1].max(b.1[1])],
@@ -614,6 +645,39 @@ impl Sem {
                 self.batch_n = 0;
             }
         }
+    }
+
+    /// [`Sem::push`] of each of `xs`, in order: the same operations, with
+    /// the running sums in locals (registers) rather than in `self`.
+    pub fn push_all(&mut self, xs: &[f64]) {
+        let (mean, b) = (self.mean, self.b);
+        let (mut dev2, mut lag1, mut prev) = (self.dev2, self.lag1, self.prev);
+        let (mut batch_sum, mut batch_n) = (self.batch_sum, self.batch_n);
+        for &x in xs {
+            let d = x - mean;
+            dev2 += d * d;
+            if let Some(p) = prev {
+                lag1 += p * d;
+            }
+            prev = Some(d);
+            if b != 0 {
+                batch_sum += x;
+                batch_n += 1;
+                if batch_n == b {
+                    self.means.push(batch_sum / b as f64);
+                    batch_sum = 0.0;
+                    batch_n = 0;
+                }
+            }
+        }
+        (self.dev2, self.lag1, self.prev) = (dev2, lag1, prev);
+        (self.batch_sum, self.batch_n) = (batch_sum, batch_n);
+    }
+
+    /// The sum of squared deviations from the mean of the values pushed so
+    /// far, in order: `Σ (x − mean)²`.
+    pub fn sum_sq_dev(&self) -> f64 {
+        self.dev2
     }
 
     /// The standard error (NaN for fewer than 2 values).
@@ -849,6 +913,210 @@ mod tests {
             dof.pooled(1),
             dof.pooled(17)
         );
+    }
+
+    /// `annotate_gyro` as it was before issue 14's per-row work: one vector
+    /// of fits, one of estimates and one of the next usable rates per gyro.
+    /// The ring and the forward search must give its bits.
+    fn annotate_gyro_with_vectors(rows: &mut [RevolutionRow], plan: &Plan) {
+        let noise = plan_noise(plan);
+        let revs = plan.revolutions();
+        let n = plan.samples_per_revolution();
+        let full = fit_noise(n.round().max(4.0) as usize, n, 0.0);
+        let fits: Vec<FitNoise> = rows
+            .iter()
+            .enumerate()
+            .map(|(k, r)| {
+                if r.complete {
+                    full
+                } else {
+                    noise(&revs.get(k))
+                }
+            })
+            .collect();
+        let est: Vec<Option<f64>> = rows
+            .iter()
+            .zip(&fits)
+            .map(|(r, f)| {
+                let res = r.residual_urad * 1e-6;
+                (r.valid && res.is_finite() && f.residual2 > 0.0).then(|| res * res / f.residual2)
+            })
+            .collect();
+        let w = plan.omega_r().abs() * RAD_S_TO_DEG_H;
+        let dof = ResidualDof::new(n);
+        let (mut sum, mut count) = (0.0f64, 0usize);
+        let mut add = |e: Option<f64>, sign: f64| {
+            if let Some(e) = e {
+                sum += sign * e;
+                count = if sign > 0.0 { count + 1 } else { count - 1 };
+            }
+            (sum, count)
+        };
+        for e in est.iter().take(POOL) {
+            add(*e, 1.0);
+        }
+        for (k, row) in rows.iter_mut().enumerate() {
+            if let Some(e) = est.get(k + POOL) {
+                add(*e, 1.0);
+            }
+            if k > POOL {
+                add(est[k - POOL - 1], -1.0);
+            }
+            let (s, pooled) = add(None, 1.0);
+            let n2 = if row.valid && pooled > 0 {
+                s.max(0.0) / pooled as f64
+            } else {
+                f64::NAN
+            };
+            let t = t_factor(dof.pooled(pooled));
+            let (sc, ss) = (
+                t * (n2 * fits[k].var_c).sqrt(),
+                t * (n2 * fits[k].var_s).sqrt(),
+            );
+            row.tilt_z_sigma_urad = sc * 1e6;
+            row.tilt_x_sigma_urad = ss * 1e6;
+            row.frame_rate_x_sigma_deg_h = sc * w;
+            row.frame_rate_z_sigma_deg_h = ss * w;
+        }
+        // integrate_attitude with its vector of the next usable rates.
+        let (period_s, rho) = (plan.period_s(), neighbour_correlation(n));
+        let Some(first) = rows.iter().position(RateRow::usable) else {
+            for r in rows.iter_mut() {
+                r.set_attitude([f64::NAN; 2], [f64::NAN; 2], false);
+            }
+            return;
+        };
+        let mut next: Vec<Option<([f64; 2], [f64; 2])>> = vec![None; rows.len() + 1];
+        for k in (0..rows.len()).rev() {
+            next[k] = if rows[k].usable() {
+                Some(rows[k].rates())
+            } else {
+                next[k + 1]
+            };
+        }
+        let to_urad = period_s / RAD_S_TO_DEG_H * 1e6;
+        let (mut att, mut var) = ([0.0f64; 2], [0.0f64; 2]);
+        let mut last_sigma: Option<[f64; 2]> = None;
+        let mut prev: Option<([f64; 2], [f64; 2])> = None;
+        let mut bridged = false;
+        for k in 0..rows.len() {
+            if k < first {
+                rows[k].set_attitude([f64::NAN; 2], [f64::NAN; 2], false);
+                continue;
+            }
+            let usable = rows[k].usable();
+            if usable {
+                ready(rows, k + 1);
+            }
+            let own = usable.then(|| rows[k].rates());
+            let (rate, sigma) = match own {
+                Some(r) => r,
+                None => {
+                    bridged = true;
+                    match (prev, next[k + 1]) {
+                        (Some(a), Some(b)) => (
+                            [0.5 * (a.0[0] + b.0[0]), 0.5 * (a.0[1] + b.0[1])],
+                            [a.1[0].max(b.1[0]), a.1[1].max(b.1[1])],
+                        ),
+                        (Some(a), None) | (None, Some(a)) => a,
+                        (None, None) => ([f64::NAN; 2], [f64::NAN; 2]),
+                    }
+                }
+            };
+            for a in 0..2 {
+                att[a] += rate[a] * to_urad;
+                let s = sigma[a] * to_urad;
+                let cross = last_sigma.map_or(0.0, |l| 2.0 * rho * l[a] * to_urad * s);
+                var[a] += s * s + cross;
+            }
+            last_sigma = Some(sigma);
+            if own.is_some() {
+                prev = own;
+            }
+            rows[k].set_attitude(att, [var[0].sqrt(), var[1].sqrt()], bridged);
+        }
+    }
+
+    /// What `annotate_gyro` writes, as bits.
+    fn annotated_bits(r: &RevolutionRow) -> [u64; 9] {
+        [
+            r.tilt_z_sigma_urad.to_bits(),
+            r.tilt_x_sigma_urad.to_bits(),
+            r.frame_rate_x_sigma_deg_h.to_bits(),
+            r.frame_rate_z_sigma_deg_h.to_bits(),
+            r.attitude_x_urad.to_bits(),
+            r.attitude_z_urad.to_bits(),
+            r.attitude_x_sigma_urad.to_bits(),
+            r.attitude_z_sigma_urad.to_bits(),
+            u64::from(r.attitude_bridged),
+        ]
+    }
+
+    #[test]
+    fn the_sliding_pool_gives_the_vectors_bits() {
+        use crate::manifest::{GyroEntry, Quantity};
+        let mut state = 5u64;
+        let mut next = |k: u64| {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 33) % k
+        };
+        let mut checked = 0;
+        // Fewer rows than the pool on one side (2 and 9 revolutions), than
+        // the whole window (17), just more (18, 19), and many; a partial
+        // revolution at either end (phase0 ≠ 0, a length between periods)
+        // or none; fractional samples per revolution (n = 50.5).
+        for (rotation_hz, phase0_deg) in [(2.0, 0.0), (-2.0, 37.0), (1.98, 100.0)] {
+            for len in [150usize, 230, 500, 900, 950, 1000, 1049, 3000, 10_000] {
+                let g = GyroEntry {
+                    name: "g".into(),
+                    rotation_hz,
+                    phase0_deg,
+                };
+                let Ok(plan) = Plan::new(&g, 100.0, len, Quantity::Angle) else {
+                    continue;
+                };
+                let revs = plan.revolutions();
+                // Valid or not at random, in runs (a long invalid stretch
+                // empties whole pools), with NaN and zero residuals.
+                for invalid_one_in in [1000u64, 4, 2] {
+                    let mut rows: Vec<RevolutionRow> = revs
+                        .iter()
+                        .map(|rev| {
+                            let valid = next(invalid_one_in) != 0;
+                            RevolutionRow {
+                                revolution: rev.index,
+                                complete: rev.complete,
+                                valid,
+                                residual_urad: match next(20) {
+                                    0 => f64::NAN,
+                                    1 => 0.0,
+                                    x => 0.01 * x as f64,
+                                },
+                                frame_rate_x_deg_h: next(1000) as f64 * 0.1,
+                                frame_rate_z_deg_h: -(next(1000) as f64) * 0.1,
+                                ..RevolutionRow::default()
+                            }
+                        })
+                        .collect();
+                    let mut old = rows.clone();
+                    annotate_gyro(&mut rows, &plan);
+                    annotate_gyro_with_vectors(&mut old, &plan);
+                    for (k, (a, b)) in rows.iter().zip(&old).enumerate() {
+                        assert_eq!(
+                            annotated_bits(a),
+                            annotated_bits(b),
+                            "n {} len {len} row {k} of {}",
+                            plan.samples_per_revolution(),
+                            rows.len()
+                        );
+                    }
+                    checked += rows.len();
+                }
+            }
+        }
+        assert!(checked > 1000, "{checked} rows compared");
     }
 
     #[test]

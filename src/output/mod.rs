@@ -216,11 +216,12 @@ fn deg_h_per_urad(rotation_hz: Option<f64>) -> f64 {
 /// An existing `out_dir` is replaced only if it is empty or holds a
 /// `summary.json`: a typo in `--out` must not delete unrelated files.
 pub fn write_results(results: &Results, out_dir: &Path, opts: &OutputOptions) -> Result<Written> {
+    use rayon::prelude::*;
     let gyro_labels = labels(
         out_dir,
         "gyro",
         &results.gyro_names,
-        results.rows.iter().map(|r| r.gyro),
+        results.rows.par_iter().map(|r| r.gyro).max(),
     )?;
     let manifest = &results.summary.manifest;
     let pair_names: Vec<String> = manifest
@@ -232,7 +233,7 @@ pub fn write_results(results: &Results, out_dir: &Path, opts: &OutputOptions) ->
         out_dir,
         "pair",
         &pair_names,
-        results.pairs.iter().map(|p| p.pair),
+        results.pairs.par_iter().map(|p| p.pair).max(),
     )?;
     check_replaceable(out_dir, MARKER)?;
 
@@ -355,14 +356,15 @@ fn summary_json_with(summary: &Summary, outputs: Option<&Outputs>) -> Result<Vec
     Ok(bytes)
 }
 
-/// CSV-quoted names per index, checking that every index used has a name.
+/// CSV-quoted names per index, checking that every index used (the
+/// largest is `max_used`) has a name.
 fn labels(
     out_dir: &Path,
     what: &str,
     names: &[String],
-    used: impl Iterator<Item = u32>,
+    max_used: Option<u32>,
 ) -> Result<Vec<Vec<u8>>> {
-    if let Some(bad) = used.max().filter(|&i| i as usize >= names.len()) {
+    if let Some(bad) = max_used.filter(|&i| i as usize >= names.len()) {
         return Err(Error::Output {
             path: out_dir.to_path_buf(),
             reason: format!(

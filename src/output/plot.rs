@@ -20,6 +20,8 @@
 use std::fmt::Write as _;
 use std::ops::Range;
 
+use rayon::prelude::*;
+
 use crate::process::Results;
 use crate::solve::RevolutionRow;
 
@@ -175,14 +177,30 @@ const PAIR_AXES: [&str; COLUMNS] = ["θz (µrad)", "θx (µrad)", "ωz (°/h)"];
 pub fn tilt_svg(results: &Results) -> String {
     let plotted = |r: &&RevolutionRow| r.complete && r.valid && r.mid_s.is_finite();
     let manifest = &results.summary.manifest;
-    let gyro_count = results.gyro_names.len().max(
-        results
-            .rows
-            .iter()
-            .map(|r| r.gyro as usize + 1)
-            .max()
-            .unwrap_or(0),
-    );
+    // Every pass over the rows (5 M of them at 2 rotations/s) runs on every
+    // core; what it computes does not depend on the order (a maximum, a
+    // count, a range of finite times), or keeps each series' own order.
+    // One pass for the gyro count, the plotted rows' count and their time
+    // range (min and max of finite times: the same in any order).
+    let (rows_gyros, plotted_rows, row_times) = results
+        .rows
+        .par_iter()
+        .fold(
+            || (0usize, 0usize, None),
+            |(gyros, count, range), r| {
+                let gyros = gyros.max(r.gyro as usize + 1);
+                if plotted(&r) {
+                    (gyros, count + 1, Some(extend(range, r.mid_s)))
+                } else {
+                    (gyros, count, range)
+                }
+            },
+        )
+        .reduce(
+            || (0, 0, None),
+            |a, b| (a.0.max(b.0), a.1 + b.1, merge_ranges(a.2, b.2)),
+        );
+    let gyro_count = results.gyro_names.len().max(rows_gyros);
     let rate_of = |g: usize| manifest.gyro.get(g).map(|m| m.rotation_hz);
     // The rotation rates, in first-seen order, with their gyros.
     let mut rates: Vec<(Option<f64>, Vec<usize>)> = Vec::new();
@@ -196,7 +214,7 @@ pub fn tilt_svg(results: &Results) -> String {
     let pair_count = manifest.pair.len().max(
         results
             .pairs
-            .iter()
+            .par_iter()
             .map(|p| p.pair as usize + 1)
             .max()
             .unwrap_or(0),
@@ -206,14 +224,12 @@ pub fn tilt_svg(results: &Results) -> String {
     let drawn_pairs = pair_count.min(MAX_ROWS - drawn_rates);
 
     // The shared time axis, over everything that will be drawn.
-    let times = results.rows.iter().filter(plotted).map(|r| r.mid_s).chain(
-        results
-            .pairs
-            .iter()
-            .filter(|p| p.valid && p.time_s.is_finite())
-            .map(|p| p.time_s),
-    );
-    let x_range = padded_range(times.fold(None, |acc, x| Some(extend(acc, x))));
+    let times = results
+        .pairs
+        .iter()
+        .filter(|p| p.valid && p.time_s.is_finite())
+        .map(|p| p.time_s);
+    let x_range = padded_range(times.fold(row_times, |acc, x| Some(extend(acc, x))));
     let (time_div, time_unit) = time_unit(x_range.1 - x_range.0);
 
     // Buckets per series: one per pixel, fewer when many series share the budget.
@@ -280,22 +296,41 @@ pub fn tilt_svg(results: &Results) -> String {
             panels,
         });
     }
-    for r in &results.rows {
-        let Some(Some((row, slot))) = gyro_slot.get(r.gyro as usize) else {
-            continue;
-        };
+    let fill = |row: &mut Row, slot: usize, r: &RevolutionRow| {
         if !plotted(&r) || !r.mid_s.is_finite() {
-            continue;
+            return;
         }
         // Every gyro series has the same range and bucket count.
         let k = bucket_of(x_range, buckets, r.mid_s);
         for (panel, y) in
-            rows[*row]
-                .panels
+            row.panels
                 .iter_mut()
                 .zip([r.tilt_z_urad, r.tilt_x_urad, r.rate_offset_deg_h])
         {
-            panel[*slot].buckets.push_at(k, y);
+            panel[slot].buckets.push_at(k, y);
+        }
+    };
+    match crate::process::gyro_ranges(&results.rows, gyro_count) {
+        // Gyro-major rows: each row of panels is filled from its own gyros'
+        // rows, in the table's order (so each bucket's sum is the serial
+        // one), the rows of panels in parallel.
+        Some(ranges) => rows.par_iter_mut().enumerate().for_each(|(i, row)| {
+            for (g, range) in ranges.iter().enumerate() {
+                if let Some((at, slot)) = gyro_slot[g]
+                    && at == i
+                {
+                    for r in &results.rows[range.clone()] {
+                        fill(row, slot, r);
+                    }
+                }
+            }
+        }),
+        None => {
+            for r in &results.rows {
+                if let Some(Some((row, slot))) = gyro_slot.get(r.gyro as usize) {
+                    fill(&mut rows[*row], *slot, r);
+                }
+            }
         }
     }
     let first_pair_row = rows.len();
@@ -356,7 +391,6 @@ pub fn tilt_svg(results: &Results) -> String {
             format!(" — {}", xml_escape(&source))
         }
     );
-    let plotted_rows = results.rows.iter().filter(plotted).count();
     let _ = writeln!(
         svg,
         r##"<text x="{LEFT}" y="46" fill="#555">{} complete, valid revolutions of {} gyro(s) · backend {} · {} · band: min–max per {} px bucket, line: mean</text>"##,
@@ -557,6 +591,14 @@ fn extend(acc: Option<(f64, f64)>, x: f64) -> (f64, f64) {
     match acc {
         None => (x, x),
         Some((lo, hi)) => (lo.min(x), hi.max(x)),
+    }
+}
+
+/// The range covering both (for a parallel fold of [`extend`]).
+fn merge_ranges(a: Option<(f64, f64)>, b: Option<(f64, f64)>) -> Option<(f64, f64)> {
+    match (a, b) {
+        (None, x) | (x, None) => x,
+        (Some(a), Some((lo, hi))) => Some(extend(Some(extend(Some(a), lo)), hi)),
     }
 }
 

@@ -166,6 +166,61 @@ pub(super) trait Record: Sync {
     /// is within [`LEAN_F32_MAX_URAD`] of tilt equivalent (`deg_h_per_urad`:
     /// |ωr| of the row's gyro in °/h per µrad of tilt).
     fn lean_fits(&self, deg_h_per_urad: f64) -> bool;
+    /// Appends the packed lean records of `rows` to `out`: the bytes of
+    /// [`Record::visit_lean`]'s values, which this default writes one by
+    /// one; a row type may write its fixed layout directly (a test checks
+    /// the two).
+    fn lean_records(rows: &[Self], out: &mut Vec<u8>)
+    where
+        Self: Sized,
+    {
+        rows.iter()
+            .for_each(|r| r.visit_lean(|v| put_value(out, v)));
+    }
+}
+
+/// Appends one packed value.
+#[inline]
+fn put_value(out: &mut Vec<u8>, v: Value) {
+    match v {
+        Value::U16(x) => out.extend_from_slice(&x.to_le_bytes()),
+        Value::U32(x) => out.extend_from_slice(&x.to_le_bytes()),
+        Value::I32(x) => out.extend_from_slice(&x.to_le_bytes()),
+        Value::I64(x) => out.extend_from_slice(&x.to_le_bytes()),
+        Value::F32(x) => out.extend_from_slice(&x.to_le_bytes()),
+        Value::F64(x) => out.extend_from_slice(&x.to_le_bytes()),
+        Value::Bool(x) => out.push(x as u8),
+        Value::Bits(x) => out.push(x),
+    }
+}
+
+/// A fixed-size record filled field by field, little-endian.
+struct Packed<const N: usize> {
+    bytes: [u8; N],
+    at: usize,
+}
+
+impl<const N: usize> Packed<N> {
+    #[inline]
+    fn new() -> Self {
+        Packed {
+            bytes: [0; N],
+            at: 0,
+        }
+    }
+
+    #[inline]
+    fn put<const K: usize>(&mut self, b: [u8; K]) {
+        self.bytes[self.at..self.at + K].copy_from_slice(&b);
+        self.at += K;
+    }
+
+    /// The record, every byte written (checked).
+    #[inline]
+    fn done(self) -> [u8; N] {
+        assert_eq!(self.at, N, "a packed record of {N} bytes got {}", self.at);
+        self.bytes
+    }
 }
 
 impl Record for RevolutionRow {
@@ -299,6 +354,34 @@ impl Record for RevolutionRow {
         ])));
     }
 
+    fn lean_records(rows: &[Self], out: &mut Vec<u8>) {
+        // The layout of LEAN_COLUMNS / visit_lean, 59 bytes.
+        out.reserve(rows.len() * 59);
+        for r in rows {
+            let mut p = Packed::<59>::new();
+            p.put((r.gyro as u16).to_le_bytes());
+            p.put((r.revolution as i32).to_le_bytes());
+            p.put(r.start_s.to_le_bytes());
+            p.put((r.frame_rate_x_deg_h as f32).to_le_bytes());
+            p.put((r.frame_rate_z_deg_h as f32).to_le_bytes());
+            p.put((r.frame_rate_x_sigma_deg_h as f32).to_le_bytes());
+            p.put((r.frame_rate_z_sigma_deg_h as f32).to_le_bytes());
+            p.put(r.attitude_x_urad.to_le_bytes());
+            p.put(r.attitude_z_urad.to_le_bytes());
+            p.put((r.attitude_x_sigma_urad as f32).to_le_bytes());
+            p.put((r.attitude_z_sigma_urad as f32).to_le_bytes());
+            p.put((r.rate_offset_deg_h as f32).to_le_bytes());
+            p.put([pack_flags(&[
+                r.complete,
+                r.valid,
+                r.timing_ok,
+                r.earth_corrected,
+                r.attitude_bridged,
+            ])]);
+            out.extend_from_slice(&p.done());
+        }
+    }
+
     fn lean_fits(&self, deg_h_per_urad: f64) -> bool {
         // (σ columns are exempt: a 1σ is itself uncertain by percents, far
         // above f32's relative 6·10⁻⁸, at any magnitude.)
@@ -426,6 +509,35 @@ impl Record for PairRow {
         ])));
     }
 
+    fn lean_records(rows: &[Self], out: &mut Vec<u8>) {
+        // The layout of LEAN_COLUMNS / visit_lean, 71 bytes.
+        out.reserve(rows.len() * 71);
+        for r in rows {
+            let mut p = Packed::<71>::new();
+            p.put((r.pair as u16).to_le_bytes());
+            p.put((r.revolution as i32).to_le_bytes());
+            p.put(r.time_s.to_le_bytes());
+            p.put((r.frame_rate_x_deg_h as f32).to_le_bytes());
+            p.put((r.frame_rate_z_deg_h as f32).to_le_bytes());
+            p.put((r.frame_rate_x_sigma_deg_h as f32).to_le_bytes());
+            p.put((r.frame_rate_z_sigma_deg_h as f32).to_le_bytes());
+            p.put(r.attitude_x_urad.to_le_bytes());
+            p.put(r.attitude_z_urad.to_le_bytes());
+            for x in [
+                r.attitude_x_sigma_urad,
+                r.attitude_z_sigma_urad,
+                r.tilt_z_urad,
+                r.tilt_x_urad,
+                r.omega_x_deg_h,
+                r.omega_z_deg_h,
+            ] {
+                p.put((x as f32).to_le_bytes());
+            }
+            p.put([pack_flags(&[r.valid, r.attitude_bridged])]);
+            out.extend_from_slice(&p.done());
+        }
+    }
+
     fn lean_fits(&self, deg_h_per_urad: f64) -> bool {
         let tilt_fits = |x: f64| !x.is_finite() || x.abs() <= LEAN_F32_MAX_URAD;
         self.pair <= u32::from(u16::MAX)
@@ -511,19 +623,9 @@ pub(super) fn write_npy_file<R: Record + Sync>(
 /// Appends the packed records of `rows` in `format` to `out`.
 fn npy_records<R: Record>(rows: &[R], out: &mut Vec<u8>, format: Format) {
     out.reserve(rows.len() * record_size::<R>(format));
-    let mut put = |v: Value| match v {
-        Value::U16(x) => out.extend_from_slice(&x.to_le_bytes()),
-        Value::U32(x) => out.extend_from_slice(&x.to_le_bytes()),
-        Value::I32(x) => out.extend_from_slice(&x.to_le_bytes()),
-        Value::I64(x) => out.extend_from_slice(&x.to_le_bytes()),
-        Value::F32(x) => out.extend_from_slice(&x.to_le_bytes()),
-        Value::F64(x) => out.extend_from_slice(&x.to_le_bytes()),
-        Value::Bool(x) => out.push(x as u8),
-        Value::Bits(x) => out.push(x),
-    };
     match format {
-        Format::Lean => rows.iter().for_each(|r| r.visit_lean(&mut put)),
-        Format::Full => rows.iter().for_each(|r| r.visit(&mut put)),
+        Format::Lean => R::lean_records(rows, out),
+        Format::Full => rows.iter().for_each(|r| r.visit(|v| put_value(out, v))),
     }
 }
 
@@ -758,6 +860,60 @@ mod tests {
                 .starts_with("[('gyro', '<u2'), ('revolution', '<i4'), ('start_s', '<f8')")
         );
         assert!(npy_descr::<RevolutionRow>(Format::Lean).ends_with("('flags', '|u1')]"));
+    }
+
+    #[test]
+    fn direct_lean_records_are_the_visited_values() {
+        // Every kind of value: NaN, ±∞, −0, subnormal, f32 overflow and
+        // rounding, negative revolutions, every flag pattern.
+        let rows: Vec<RevolutionRow> = (-3..40)
+            .map(|k| {
+                let mut r = rev_row((k % 4) as u32, k);
+                r.frame_rate_z_deg_h = 1.0 / 3.0 * k as f64;
+                r.frame_rate_x_sigma_deg_h = f64::MIN_POSITIVE;
+                r.frame_rate_z_sigma_deg_h = 1e39;
+                r.attitude_z_urad = -0.0;
+                r.attitude_x_sigma_urad = f64::NAN;
+                r.attitude_z_sigma_urad = -1e-46;
+                r
+            })
+            .collect();
+        let pairs: Vec<PairRow> = (-2..20)
+            .map(|k| PairRow {
+                pair: (k % 3) as u32,
+                revolution: k,
+                time_s: k as f64 * 0.5,
+                frame_rate_x_deg_h: f64::NAN,
+                frame_rate_z_deg_h: 0.1 * k as f64,
+                attitude_x_urad: -0.0,
+                attitude_z_urad: f64::INFINITY,
+                tilt_z_urad: 1e39,
+                omega_z_deg_h: -1.0 / 7.0,
+                valid: k % 2 == 0,
+                attitude_bridged: k % 3 == 0,
+                ..PairRow::default()
+            })
+            .collect();
+        fn visited<R: Record>(rows: &[R]) -> Vec<u8> {
+            let mut out = Vec::new();
+            rows.iter()
+                .for_each(|r| r.visit_lean(|v| put_value(&mut out, v)));
+            out
+        }
+        let mut direct = Vec::new();
+        RevolutionRow::lean_records(&rows, &mut direct);
+        assert!(direct == visited(&rows));
+        assert_eq!(
+            direct.len(),
+            rows.len() * record_size::<RevolutionRow>(Format::Lean)
+        );
+        let mut direct = Vec::new();
+        PairRow::lean_records(&pairs, &mut direct);
+        assert!(direct == visited(&pairs));
+        assert_eq!(
+            direct.len(),
+            pairs.len() * record_size::<PairRow>(Format::Lean)
+        );
     }
 
     #[test]
