@@ -242,7 +242,7 @@ pub fn process(
     }
     // The σ and attitude columns need each gyro's neighbouring revolutions
     // (and the validity the timing check decided).
-    {
+    let gathered: Vec<GyroGathered> = {
         let mut rest: &mut [RevolutionRow] = &mut rows;
         let mut parts = Vec::with_capacity(per_gyro.len());
         for range in &per_gyro {
@@ -250,11 +250,19 @@ pub fn process(
             parts.push(head);
             rest = tail;
         }
+        // Each gyro's summary columns are gathered in the same pass.
         parts
             .into_par_iter()
             .zip(&plans)
-            .for_each(|(part, plan)| uncertainty::annotate_gyro(part, plan));
-    }
+            .map(|(part, plan)| {
+                let mut gather = GyroGather::new(part.len());
+                uncertainty::annotate_gyro_visiting(part, plan, |r| gather.push(r));
+                // (finished here, so that the next gyro of this thread reuses
+                // the gathered columns' memory)
+                gather.finish()
+            })
+            .collect()
+    };
     let index_of = |name: &str| m.gyro.iter().position(|g| g.name == name);
     let mut members = Vec::with_capacity(m.pair.len());
     for (p, entry) in m.pair.iter().enumerate() {
@@ -298,8 +306,9 @@ pub fn process(
         .zip(&plans)
         .zip(&per_gyro)
         .zip(&recording.phases)
-        .map(|(((g, plan), range), phase)| {
-            let mut s = gyro_summary(g, plan, &rows[range.clone()]);
+        .zip(&gathered)
+        .map(|((((g, plan), range), phase), gathered)| {
+            let mut s = gyro_summary(g, plan, &rows[range.clone()], gathered);
             s.phase = (!phase.is_nominal()).then(|| phase.report(g.rotation_hz));
             s
         })
@@ -338,17 +347,47 @@ pub fn process(
 /// gyro-major — their `gyro` never decreases, as [`process`] makes them —
 /// and `None` otherwise (then a caller filters the table by gyro).
 pub fn gyro_ranges(rows: &[RevolutionRow], gyros: usize) -> Option<Vec<Range<usize>>> {
-    if !rows.par_windows(2).all(|w| w[0].gyro <= w[1].gyro) {
-        return None;
-    }
-    Some(
-        (0..gyros)
-            .map(|g| {
-                let g = u32::try_from(g).unwrap_or(u32::MAX);
-                rows.partition_point(|r| r.gyro < g)..rows.partition_point(|r| r.gyro <= g)
+    GyroScan::of(rows).ranges(rows, gyros)
+}
+
+/// One parallel pass over a table's `gyro` column: its largest value and
+/// whether it never decreases.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) struct GyroScan {
+    /// The largest gyro index (`None` for no rows).
+    pub max: Option<u32>,
+    /// Whether the rows are gyro-major.
+    pub gyro_major: bool,
+}
+
+impl GyroScan {
+    pub(crate) fn of(rows: &[RevolutionRow]) -> GyroScan {
+        // Per chunk: first, last, largest gyro and whether it never decreases.
+        let chunks: Vec<(u32, u32, u32, bool)> = rows
+            .par_chunks(1 << 14)
+            .map(|c| {
+                let sorted = c.windows(2).all(|w| w[0].gyro <= w[1].gyro);
+                let max = c.iter().map(|r| r.gyro).max().unwrap_or(0);
+                (c[0].gyro, c[c.len() - 1].gyro, max, sorted)
             })
-            .collect(),
-    )
+            .collect();
+        GyroScan {
+            max: chunks.iter().map(|c| c.2).max(),
+            gyro_major: chunks.iter().all(|c| c.3) && chunks.windows(2).all(|w| w[0].1 <= w[1].0),
+        }
+    }
+
+    /// Each gyro's range (`gyros` of them) when the rows are gyro-major.
+    pub(crate) fn ranges(&self, rows: &[RevolutionRow], gyros: usize) -> Option<Vec<Range<usize>>> {
+        self.gyro_major.then(|| {
+            (0..gyros)
+                .map(|g| {
+                    let g = u32::try_from(g).unwrap_or(u32::MAX);
+                    rows.partition_point(|r| r.gyro < g)..rows.partition_point(|r| r.gyro <= g)
+                })
+                .collect()
+        })
+    }
 }
 
 /// One pair's summary over its rows, with the north finding.
@@ -424,14 +463,34 @@ impl North {
     }
 }
 
-/// One gyro's summary over its rows.
-fn gyro_summary(g: &crate::manifest::GyroEntry, plan: &Plan, rs: &[RevolutionRow]) -> GyroSummary {
-    let (mut complete, mut invalid, mut timing_flagged) = (0, 0, 0);
-    let [fx, fz, tz, tx, tzu, txu, rate, residual] = solve::column_stats_and(
-        rs,
-        |r| r.complete && r.valid,
-        |r| {
-            [
+/// What one gyro's summary needs of each of its rows, gathered in one pass
+/// (the annotation's: [`uncertainty::annotate_gyro_visiting`]).
+struct GyroGather {
+    /// frame rates x, z, tilts z, x, uncorrected tilts z, x, rate offset,
+    /// residual of the complete, valid rows.
+    columns: solve::ColumnGather<8>,
+    complete: usize,
+    invalid: usize,
+    timing_flagged: usize,
+}
+
+impl GyroGather {
+    fn new(rows: usize) -> GyroGather {
+        GyroGather {
+            columns: solve::ColumnGather::with_capacity(rows),
+            complete: 0,
+            invalid: 0,
+            timing_flagged: 0,
+        }
+    }
+
+    #[inline]
+    fn push(&mut self, r: &RevolutionRow) {
+        self.complete += usize::from(r.complete);
+        self.invalid += usize::from(!r.valid);
+        self.timing_flagged += usize::from(!r.timing_ok);
+        if r.complete && r.valid {
+            self.columns.push([
                 r.frame_rate_x_deg_h,
                 r.frame_rate_z_deg_h,
                 r.tilt_z_urad,
@@ -440,14 +499,38 @@ fn gyro_summary(g: &crate::manifest::GyroEntry, plan: &Plan, rs: &[RevolutionRow
                 r.tilt_x_uncorrected_urad,
                 r.rate_offset_deg_h,
                 r.residual_urad,
-            ]
-        },
-        |r| {
-            complete += usize::from(r.complete);
-            invalid += usize::from(!r.valid);
-            timing_flagged += usize::from(!r.timing_ok);
-        },
-    );
+            ]);
+        }
+    }
+}
+
+/// What [`GyroGather`] found: the columns' statistics and the counts.
+struct GyroGathered {
+    columns: [Stat; 8],
+    complete: usize,
+    invalid: usize,
+    timing_flagged: usize,
+}
+
+impl GyroGather {
+    fn finish(self) -> GyroGathered {
+        GyroGathered {
+            columns: self.columns.finish(),
+            complete: self.complete,
+            invalid: self.invalid,
+            timing_flagged: self.timing_flagged,
+        }
+    }
+}
+
+/// One gyro's summary over its rows `rs`, from what was gathered of them.
+fn gyro_summary(
+    g: &crate::manifest::GyroEntry,
+    plan: &Plan,
+    rs: &[RevolutionRow],
+    gathered: &GyroGathered,
+) -> GyroSummary {
+    let [fx, fz, tz, tx, tzu, txu, rate, residual] = gathered.columns;
     let last = rs.iter().rev().find(|r| r.attitude_x_urad.is_finite());
     GyroSummary {
         name: g.name.clone(),
@@ -455,10 +538,10 @@ fn gyro_summary(g: &crate::manifest::GyroEntry, plan: &Plan, rs: &[RevolutionRow
         phase: None,
         samples_per_revolution: plan.samples_per_revolution(),
         fractional_lag: plan.half().is_fractional() || plan.full().is_fractional(),
-        revolutions_complete: complete,
-        revolutions_partial: rs.len() - complete,
-        revolutions_invalid: invalid,
-        revolutions_timing_flagged: timing_flagged,
+        revolutions_complete: gathered.complete,
+        revolutions_partial: rs.len() - gathered.complete,
+        revolutions_invalid: gathered.invalid,
+        revolutions_timing_flagged: gathered.timing_flagged,
         frame_rate_x_deg_h: fx,
         frame_rate_z_deg_h: fz,
         attitude_x_urad: last.map_or(f64::NAN, |r| r.attitude_x_urad),

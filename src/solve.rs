@@ -640,53 +640,68 @@ pub fn column_stats<R, const N: usize>(
     keep: impl Fn(&R) -> bool,
     columns: impl Fn(&R) -> [f64; N],
 ) -> [Stat; N] {
-    column_stats_and(rows, keep, columns, |_| {})
+    let mut gather = ColumnGather::with_capacity(rows.len());
+    for r in rows.iter().filter(|r| keep(r)) {
+        gather.push(columns(r));
+    }
+    gather.finish()
 }
 
-/// [`column_stats`], calling `each` with every row (kept or not) in the
-/// same pass, for what else a caller counts.
-pub fn column_stats_and<R, const N: usize>(
-    rows: &[R],
-    keep: impl Fn(&R) -> bool,
-    columns: impl Fn(&R) -> [f64; N],
-    mut each: impl FnMut(&R),
-) -> [Stat; N] {
-    // The finite values of each column, gathered in one pass over the rows
-    // (which sums them, in row order), then a tight second pass per column:
-    // the same operations in the same order as a second pass over the
-    // rows, without reading every row again (at 5 M rows of 200 B the
-    // passes over the table, not the arithmetic, were the cost).
-    let mut values: [Vec<f64>; N] = std::array::from_fn(|_| Vec::with_capacity(rows.len()));
-    let mut sum = [0.0f64; N];
-    for r in rows {
-        each(r);
-        if !keep(r) {
-            continue;
+/// [`column_stats`] in two steps, so that the rows can be gathered during
+/// a pass made for something else: [`ColumnGather::push`] each kept row's
+/// columns, in row order, then [`ColumnGather::finish`].
+///
+/// The finite values of each column are kept (and summed, in row order);
+/// `finish` then runs a tight second pass per column: the same operations
+/// in the same order as a second pass over the rows, without reading every
+/// row again (at 5 M rows of 200 B the passes over the table, not the
+/// arithmetic, were the cost).
+#[derive(Clone, Debug)]
+pub struct ColumnGather<const N: usize> {
+    values: [Vec<f64>; N],
+    sum: [f64; N],
+}
+
+impl<const N: usize> ColumnGather<N> {
+    /// Room for `rows` rows without reallocating.
+    pub fn with_capacity(rows: usize) -> ColumnGather<N> {
+        ColumnGather {
+            values: std::array::from_fn(|_| Vec::with_capacity(rows)),
+            sum: [0.0; N],
         }
-        for ((s, v), x) in sum.iter_mut().zip(&mut values).zip(columns(r)) {
+    }
+
+    /// The next kept row's columns (non-finite values are skipped).
+    #[inline]
+    pub fn push(&mut self, columns: [f64; N]) {
+        for ((s, v), x) in self.sum.iter_mut().zip(&mut self.values).zip(columns) {
             if x.is_finite() {
                 *s += x;
                 v.push(x);
             }
         }
     }
-    std::array::from_fn(|i| {
-        let v = &values[i];
-        let count = v.len();
-        let mean = sum[i] / count as f64;
-        // Σ (x − mean)² in order, for the standard deviation and the SEM.
-        let mut sem = uncertainty::Sem::new(count, mean);
-        sem.push_all(v);
-        let dev = sem.sum_sq_dev();
-        Stat {
-            mean: if count == 0 { f64::NAN } else { mean },
-            std: if count > 1 {
-                (dev / (count - 1) as f64).sqrt()
-            } else {
-                f64::NAN
-            },
-            count,
-            sem: sem.finish(),
-        }
-    })
+
+    /// Each column's [`Stat`].
+    pub fn finish(&self) -> [Stat; N] {
+        std::array::from_fn(|i| {
+            let v = &self.values[i];
+            let count = v.len();
+            let mean = self.sum[i] / count as f64;
+            // Σ (x − mean)² in order, for the standard deviation and the SEM.
+            let mut sem = uncertainty::Sem::new(count, mean);
+            sem.push_all(v);
+            let dev = sem.sum_sq_dev();
+            Stat {
+                mean: if count == 0 { f64::NAN } else { mean },
+                std: if count > 1 {
+                    (dev / (count - 1) as f64).sqrt()
+                } else {
+                    f64::NAN
+                },
+                count,
+                sem: sem.finish(),
+            }
+        })
+    }
 }

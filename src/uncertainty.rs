@@ -278,6 +278,18 @@ pub fn plan_noise(plan: &Plan) -> impl Fn(&Revolution) -> FitNoise + '_ {
 /// (in revolution order, as the solve made them) and plan. `omega_r` is the
 /// signed turntable rate (rad/s).
 pub fn annotate_gyro(rows: &mut [RevolutionRow], plan: &Plan) {
+    annotate_gyro_visiting(rows, plan, |_| {});
+}
+
+/// [`annotate_gyro`], calling `visit` with each row, in order, once its σ
+/// columns are filled (its attitude may still be to come): what a caller
+/// gathers from the rows ([`crate::process`]'s summaries) then costs no
+/// pass of its own over them.
+pub fn annotate_gyro_visiting(
+    rows: &mut [RevolutionRow],
+    plan: &Plan,
+    mut visit: impl FnMut(&RevolutionRow),
+) {
     let noise = plan_noise(plan);
     let revs = plan.revolutions();
     debug_assert_eq!(rows.len(), revs.len());
@@ -357,6 +369,7 @@ pub fn annotate_gyro(rows: &mut [RevolutionRow], plan: &Plan) {
             row.tilt_x_sigma_urad = ss * 1e6;
             row.frame_rate_x_sigma_deg_h = sc * w;
             row.frame_rate_z_sigma_deg_h = ss * w;
+            visit(row);
         }
     };
     integrate_attitude_with(

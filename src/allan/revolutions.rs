@@ -123,8 +123,12 @@ enum ByGyro<'a> {
 }
 
 impl<'a> ByGyro<'a> {
-    fn of(rows: &'a [RevolutionRow], gyros: usize) -> ByGyro<'a> {
-        if let Some(ranges) = crate::process::gyro_ranges(rows, gyros) {
+    fn of(
+        rows: &'a [RevolutionRow],
+        gyros: usize,
+        ranges: Option<Vec<std::ops::Range<usize>>>,
+    ) -> ByGyro<'a> {
+        if let Some(ranges) = ranges.or_else(|| crate::process::gyro_ranges(rows, gyros)) {
             return ByGyro::Ranges(ranges);
         }
         let mut lists: Vec<Vec<&RevolutionRow>> = vec![Vec::new(); gyros];
@@ -140,6 +144,16 @@ impl<'a> ByGyro<'a> {
 /// The text of `allan.csv` for `results` (a header only when no series is
 /// long enough for a single τ).
 pub fn csv(results: &Results) -> String {
+    csv_with(results, None)
+}
+
+/// [`csv`] with each gyro's range of the rows when known (gyro-major rows,
+/// at least one range per gyro name: [`crate::process::gyro_ranges`]).
+pub(crate) fn csv_with(results: &Results, ranges: Option<&[std::ops::Range<usize>]>) -> String {
+    let gyros = results.gyro_names.len();
+    let ranges = ranges
+        .filter(|r| r.len() >= gyros)
+        .map(|r| r[..gyros].to_vec());
     // (source, name, series, its length, its curve): each series' curve is
     // computed where the series is cut out, so no series outlives its curve.
     type Job = (&'static str, String, &'static str, usize, Option<Curve>);
@@ -162,7 +176,7 @@ pub fn csv(results: &Results) -> String {
     // Each gyro's series in one pass over its rows, the gyros in parallel
     // (one pass over the whole table per gyro, or one list per series, was
     // most of a 64-gyro run's time).
-    let by_gyro = ByGyro::of(&results.rows, results.gyro_names.len());
+    let by_gyro = ByGyro::of(&results.rows, gyros, ranges);
     let gyro_values = |r: &RevolutionRow| -> [f64; 5] {
         let v = [
             r.rate_offset_deg_h,

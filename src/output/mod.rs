@@ -217,12 +217,11 @@ fn deg_h_per_urad(rotation_hz: Option<f64>) -> f64 {
 /// `summary.json`: a typo in `--out` must not delete unrelated files.
 pub fn write_results(results: &Results, out_dir: &Path, opts: &OutputOptions) -> Result<Written> {
     use rayon::prelude::*;
-    let gyro_labels = labels(
-        out_dir,
-        "gyro",
-        &results.gyro_names,
-        results.rows.par_iter().map(|r| r.gyro).max(),
-    )?;
+    // One pass over the gyro column for the labels' check and each gyro's
+    // range of the rows (for the Allan series and the plot).
+    let scan = crate::process::GyroScan::of(&results.rows);
+    let gyro_labels = labels(out_dir, "gyro", &results.gyro_names, scan.max)?;
+    let ranges = scan.ranges(&results.rows, results.gyro_names.len());
     let manifest = &results.summary.manifest;
     let pair_names: Vec<String> = manifest
         .pair
@@ -300,13 +299,13 @@ pub fn write_results(results: &Results, out_dir: &Path, opts: &OutputOptions) ->
         })?;
     }
     if opts.revolutions_csv {
-        let allan = crate::allan::revolutions::csv(results);
+        let allan = crate::allan::revolutions::csv_with(results, ranges.as_deref());
         file("allan.csv", &mut |w| w.write_all(allan.as_bytes()))?;
     }
     let json = summary_json_with(&results.summary, Some(&outputs))?;
     file("summary.json", &mut |w| w.write_all(&json))?;
     if opts.plot {
-        let svg = tilt_svg(results);
+        let svg = plot::tilt_svg_with(results, ranges.as_deref());
         file("tilt.svg", &mut |w| w.write_all(svg.as_bytes()))?;
     }
     let dir = if opts.durable {

@@ -175,6 +175,12 @@ const PAIR_AXES: [&str; COLUMNS] = ["θz (µrad)", "θx (µrad)", "ωz (°/h)"];
 
 /// The SVG text of `tilt.svg` for `results`.
 pub fn tilt_svg(results: &Results) -> String {
+    tilt_svg_with(results, None)
+}
+
+/// [`tilt_svg`] with each gyro's range of the rows when known (gyro-major
+/// rows, at least one range per gyro: [`crate::process::gyro_ranges`]).
+pub(crate) fn tilt_svg_with(results: &Results, ranges: Option<&[Range<usize>]>) -> String {
     let plotted = |r: &&RevolutionRow| r.complete && r.valid && r.mid_s.is_finite();
     let manifest = &results.summary.manifest;
     // Every pass over the rows (5 M of them at 2 rotations/s) runs on every
@@ -310,7 +316,11 @@ pub fn tilt_svg(results: &Results) -> String {
             panel[slot].buckets.push_at(k, y);
         }
     };
-    match crate::process::gyro_ranges(&results.rows, gyro_count) {
+    let ranges = match ranges.filter(|r| r.len() >= gyro_count) {
+        Some(r) => Some(r[..gyro_count].to_vec()),
+        None => crate::process::gyro_ranges(&results.rows, gyro_count),
+    };
+    match ranges {
         // Gyro-major rows: each row of panels is filled from its own gyros'
         // rows, in the table's order (so each bucket's sum is the serial
         // one), the rows of panels in parallel.
