@@ -1,31 +1,22 @@
 //! Large output vectors (one entry per revolution: at 2 rotations/s a
-//! 1 GiB recording has 5.4 M of them, ~600 MB per table).
+//! 1 GiB recording has 5.4 M of them, ~1 GB of full rows).
 //!
-//! Filling fresh anonymous memory costs a page fault per 4 KiB page, which
-//! at that size takes longer than the kernel that computes the values. On
-//! Linux the vectors are advised into transparent huge pages
-//! (`MADV_HUGEPAGE`: one fault per 2 MiB where the system allows it, i.e.
-//! THP `enabled` is `always` or `madvise`); elsewhere, and when the advice is
-//! refused, they are ordinary vectors. The advice never changes contents.
+//! Filling fresh anonymous memory costs a page fault per 4 KiB page. These
+//! vectors were advised into transparent huge pages (`MADV_HUGEPAGE`, one
+//! fault per 2 MiB), which saved ~0.15 s on machine A; on machine B (the
+//! 2-vCPU VM of issue 14's measurements, THP `madvise`) it cost instead:
+//! default `process` at h = 25, rows table advised or not, side by side,
+//! 2.1–2.3 s of system time against 1.1–1.2 s (the first touch of a huge
+//! page there took 2.7–4.9 s/GB after a pause, of 4 KiB pages 0.9–1.3 s/GB:
+//! free 2 MiB blocks are the ones handed back to the hypervisor). So they
+//! are ordinary vectors now; [`large_vec`] is where to change that.
 
 use std::mem::MaybeUninit;
 use std::ops::Range;
 
-/// Below this many bytes the advice is not worth a system call: one huge
-/// page (2 MiB on x86-64), which replaces 512 faults by one. (Kept
-/// statistics are one vector per gyro: 6 MB each for a 4 Mi-sample gyro at
-/// 2 rotations/s, which a larger threshold left to 4 KiB faults.)
-const ADVISE_BYTES: usize = 2 << 20;
-
-/// An empty vector with room for `capacity` elements, advised into huge
-/// pages when it is large (see the module docs).
+/// An empty vector with room for `capacity` elements (see the module docs).
 pub fn large_vec<T>(capacity: usize) -> Vec<T> {
-    let v: Vec<T> = Vec::with_capacity(capacity);
-    let bytes = v.capacity().saturating_mul(size_of::<T>());
-    if bytes >= ADVISE_BYTES {
-        advise_huge(v.as_ptr().cast::<u8>(), bytes);
-    }
-    v
+    Vec::with_capacity(capacity)
 }
 
 /// One gyro-major table with room for a given number of elements per
@@ -76,27 +67,6 @@ impl<T: Copy> GyroMajor<T> {
         (self.vec, self.ranges)
     }
 }
-
-#[cfg(target_os = "linux")]
-fn advise_huge(ptr: *const u8, bytes: usize) {
-    const HUGE: usize = 2 << 20;
-    // The whole 2 MiB pages inside the allocation.
-    let start = (ptr as usize).next_multiple_of(HUGE);
-    let end = (ptr as usize + bytes) / HUGE * HUGE;
-    if end > start {
-        // SAFETY: [start, end) lies inside the vector's own allocation, which
-        // is live; MADV_HUGEPAGE is advice about how to back the range and
-        // never changes what is (or will be) stored there. A refusal (THP
-        // disabled, an old kernel) leaves ordinary pages, so the result is
-        // ignored.
-        unsafe {
-            libc::madvise(start as *mut libc::c_void, end - start, libc::MADV_HUGEPAGE);
-        }
-    }
-}
-
-#[cfg(not(target_os = "linux"))]
-fn advise_huge(_ptr: *const u8, _bytes: usize) {}
 
 /// Maps the pages of `data` (a mapped recording) into this process ahead
 /// of reading them, on every core: a cached 1 GiB file otherwise costs
@@ -152,7 +122,7 @@ mod tests {
 
     #[test]
     fn large_and_small_vectors_hold_what_is_pushed() {
-        for n in [0usize, 10, (ADVISE_BYTES / 8) + 12_345] {
+        for n in [0usize, 10, (2 << 20) / 8 + 12_345] {
             let mut v: Vec<u64> = large_vec(n);
             assert!(v.capacity() >= n);
             v.extend((0..n as u64).map(|i| i * 3));

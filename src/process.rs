@@ -362,19 +362,33 @@ pub(crate) struct GyroScan {
 
 impl GyroScan {
     pub(crate) fn of(rows: &[RevolutionRow]) -> GyroScan {
-        // Per chunk: first, last, largest gyro and whether it never decreases.
-        let chunks: Vec<(u32, u32, u32, bool)> = rows
-            .par_chunks(1 << 14)
-            .map(|c| {
+        GyroScan::and_first(rows, |_| false).0
+    }
+
+    /// [`GyroScan::of`], and in the same pass the index of the first row
+    /// that `find` accepts.
+    pub(crate) fn and_first(
+        rows: &[RevolutionRow],
+        find: impl Fn(&RevolutionRow) -> bool + Sync,
+    ) -> (GyroScan, Option<usize>) {
+        const CHUNK: usize = 1 << 14;
+        // Per chunk: first, last, largest gyro, whether it never decreases,
+        // and the first row `find` accepts.
+        let chunks: Vec<(u32, u32, u32, bool, Option<usize>)> = rows
+            .par_chunks(CHUNK)
+            .enumerate()
+            .map(|(i, c)| {
                 let sorted = c.windows(2).all(|w| w[0].gyro <= w[1].gyro);
                 let max = c.iter().map(|r| r.gyro).max().unwrap_or(0);
-                (c[0].gyro, c[c.len() - 1].gyro, max, sorted)
+                let found = c.iter().position(&find).map(|k| i * CHUNK + k);
+                (c[0].gyro, c[c.len() - 1].gyro, max, sorted, found)
             })
             .collect();
-        GyroScan {
+        let scan = GyroScan {
             max: chunks.iter().map(|c| c.2).max(),
             gyro_major: chunks.iter().all(|c| c.3) && chunks.windows(2).all(|w| w[0].1 <= w[1].0),
-        }
+        };
+        (scan, chunks.iter().find_map(|c| c.4))
     }
 
     /// Each gyro's range (`gyros` of them) when the rows are gyro-major.

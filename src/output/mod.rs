@@ -166,10 +166,24 @@ fn npy_format<R: table::Record>(
     if full {
         return Format::Full;
     }
-    match rows
+    let first_unfit = rows
         .par_iter()
-        .position_first(|r| !r.lean_fits(deg_h_per_urad(r)))
-    {
+        .position_first(|r| !r.lean_fits(deg_h_per_urad(r)));
+    npy_format_of(name, first_unfit, full, notes)
+}
+
+/// [`npy_format`] from the index of the first row the lean row would not
+/// hold (found by the caller).
+fn npy_format_of(
+    name: &str,
+    first_unfit: Option<usize>,
+    full: bool,
+    notes: &mut Vec<String>,
+) -> Format {
+    if full {
+        return Format::Full;
+    }
+    match first_unfit {
         None => Format::Lean,
         Some(k) => {
             notes.push(format!(
@@ -217,12 +231,21 @@ fn deg_h_per_urad(rotation_hz: Option<f64>) -> f64 {
 /// `summary.json`: a typo in `--out` must not delete unrelated files.
 pub fn write_results(results: &Results, out_dir: &Path, opts: &OutputOptions) -> Result<Written> {
     use rayon::prelude::*;
-    // One pass over the gyro column for the labels' check and each gyro's
-    // range of the rows (for the Allan series and the plot).
-    let scan = crate::process::GyroScan::of(&results.rows);
+    let manifest = &results.summary.manifest;
+    let gyro_rate: Vec<f64> = manifest
+        .gyro
+        .iter()
+        .map(|g| deg_h_per_urad(Some(g.rotation_hz)))
+        .collect();
+    // One pass over the rows for the labels' check, each gyro's range of
+    // the rows (for the Allan series and the plot) and the first row the
+    // lean row would not hold.
+    let (scan, first_unfit) = crate::process::GyroScan::and_first(&results.rows, |r| {
+        use table::Record;
+        !opts.full && !r.lean_fits(gyro_rate.get(r.gyro as usize).copied().unwrap_or(0.0))
+    });
     let gyro_labels = labels(out_dir, "gyro", &results.gyro_names, scan.max)?;
     let ranges = scan.ranges(&results.rows, results.gyro_names.len());
-    let manifest = &results.summary.manifest;
     let pair_names: Vec<String> = manifest
         .pair
         .iter()
@@ -236,11 +259,6 @@ pub fn write_results(results: &Results, out_dir: &Path, opts: &OutputOptions) ->
     )?;
     check_replaceable(out_dir, MARKER)?;
 
-    let gyro_rate: Vec<f64> = manifest
-        .gyro
-        .iter()
-        .map(|g| deg_h_per_urad(Some(g.rotation_hz)))
-        .collect();
     let pair_rate: Vec<f64> = manifest
         .pair
         .iter()
@@ -250,13 +268,7 @@ pub fn write_results(results: &Results, out_dir: &Path, opts: &OutputOptions) ->
         })
         .collect();
     let mut notes = Vec::new();
-    let rev_format = npy_format(
-        "revolutions.npy",
-        &results.rows,
-        opts.full,
-        |r| gyro_rate.get(r.gyro as usize).copied().unwrap_or(0.0),
-        &mut notes,
-    );
+    let rev_format = npy_format_of("revolutions.npy", first_unfit, opts.full, &mut notes);
     let pair_format = npy_format(
         "pairs.npy",
         &results.pairs,
