@@ -1017,11 +1017,7 @@ mod tests {
                 rows[k].set_attitude([f64::NAN; 2], [f64::NAN; 2], false);
                 continue;
             }
-            let usable = rows[k].usable();
-            if usable {
-                ready(rows, k + 1);
-            }
-            let own = usable.then(|| rows[k].rates());
+            let own = rows[k].usable().then(|| rows[k].rates());
             let (rate, sigma) = match own {
                 Some(r) => r,
                 None => {
