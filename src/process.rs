@@ -1,5 +1,6 @@
 //! The pipeline: recording → plans → backend statistics → solve → [`Results`].
 
+use std::ops::Range;
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -241,7 +242,7 @@ pub fn process(
     }
     // The σ and attitude columns need each gyro's neighbouring revolutions
     // (and the validity the timing check decided).
-    {
+    let gathered: Vec<GyroGathered> = {
         let mut rest: &mut [RevolutionRow] = &mut rows;
         let mut parts = Vec::with_capacity(per_gyro.len());
         for range in &per_gyro {
@@ -249,14 +250,21 @@ pub fn process(
             parts.push(head);
             rest = tail;
         }
+        // Each gyro's summary columns are gathered in the same pass.
         parts
             .into_par_iter()
             .zip(&plans)
-            .for_each(|(part, plan)| uncertainty::annotate_gyro(part, plan));
-    }
+            .map(|(part, plan)| {
+                let mut gather = GyroGather::new(part.len());
+                uncertainty::annotate_gyro_visiting(part, plan, |r| gather.push(r));
+                // (finished here, so that the next gyro of this thread reuses
+                // the gathered columns' memory)
+                gather.finish()
+            })
+            .collect()
+    };
     let index_of = |name: &str| m.gyro.iter().position(|g| g.name == name);
-    let mut pairs = Vec::new();
-    let mut pair_summaries = Vec::new();
+    let mut members = Vec::with_capacity(m.pair.len());
     for (p, entry) in m.pair.iter().enumerate() {
         // Manifest::validate guarantees both names exist.
         let (Some(f), Some(r)) = (index_of(&entry.forward), index_of(&entry.reverse)) else {
@@ -265,14 +273,31 @@ pub fn process(
                 format!("pair {p}: unknown gyro"),
             ));
         };
-        let prs = solve::pair_rows(
-            p as u32,
-            (&plans[f], &rows[per_gyro[f].clone()]),
-            (&plans[r], &rows[per_gyro[r].clone()]),
-            site,
-        );
-        pair_summaries.push(pair_summary(entry, &prs));
+        members.push((f, r));
+    }
+    // The pairs in parallel, each with its summary; then one table, in
+    // pair order.
+    let per_pair: Vec<(Vec<PairRow>, PairSummary)> = m
+        .pair
+        .par_iter()
+        .zip(&members)
+        .enumerate()
+        .map(|(p, (entry, &(f, r)))| {
+            let prs = solve::pair_rows(
+                p as u32,
+                (&plans[f], &rows[per_gyro[f].clone()]),
+                (&plans[r], &rows[per_gyro[r].clone()]),
+                site,
+            );
+            let summary = pair_summary(entry, &prs);
+            (prs, summary)
+        })
+        .collect();
+    let mut pairs = crate::memory::large_vec(per_pair.iter().map(|(prs, _)| prs.len()).sum());
+    let mut pair_summaries = Vec::with_capacity(per_pair.len());
+    for (prs, summary) in per_pair {
         pairs.extend(prs);
+        pair_summaries.push(summary);
     }
 
     let gyros = m
@@ -281,8 +306,9 @@ pub fn process(
         .zip(&plans)
         .zip(&per_gyro)
         .zip(&recording.phases)
-        .map(|(((g, plan), range), phase)| {
-            let mut s = gyro_summary(g, plan, &rows[range.clone()]);
+        .zip(&gathered)
+        .map(|((((g, plan), range), phase), gathered)| {
+            let mut s = gyro_summary(g, plan, &rows[range.clone()], gathered);
             s.phase = (!phase.is_nominal()).then(|| phase.report(g.rotation_hz));
             s
         })
@@ -315,6 +341,67 @@ pub fn process(
         pairs,
         summary,
     })
+}
+
+/// Each gyro's range of `rows` (gyros `0..gyros`) when the rows are
+/// gyro-major — their `gyro` never decreases, as [`process`] makes them —
+/// and `None` otherwise (then a caller filters the table by gyro).
+pub fn gyro_ranges(rows: &[RevolutionRow], gyros: usize) -> Option<Vec<Range<usize>>> {
+    GyroScan::of(rows).ranges(rows, gyros)
+}
+
+/// One parallel pass over a table's `gyro` column: its largest value and
+/// whether it never decreases.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) struct GyroScan {
+    /// The largest gyro index (`None` for no rows).
+    pub max: Option<u32>,
+    /// Whether the rows are gyro-major.
+    pub gyro_major: bool,
+}
+
+impl GyroScan {
+    pub(crate) fn of(rows: &[RevolutionRow]) -> GyroScan {
+        GyroScan::and_first(rows, |_| false).0
+    }
+
+    /// [`GyroScan::of`], and in the same pass the index of the first row
+    /// that `find` accepts.
+    pub(crate) fn and_first(
+        rows: &[RevolutionRow],
+        find: impl Fn(&RevolutionRow) -> bool + Sync,
+    ) -> (GyroScan, Option<usize>) {
+        const CHUNK: usize = 1 << 14;
+        // Per chunk: first, last, largest gyro, whether it never decreases,
+        // and the first row `find` accepts.
+        let chunks: Vec<(u32, u32, u32, bool, Option<usize>)> = rows
+            .par_chunks(CHUNK)
+            .enumerate()
+            .map(|(i, c)| {
+                let sorted = c.windows(2).all(|w| w[0].gyro <= w[1].gyro);
+                let max = c.iter().map(|r| r.gyro).max().unwrap_or(0);
+                let found = c.iter().position(&find).map(|k| i * CHUNK + k);
+                (c[0].gyro, c[c.len() - 1].gyro, max, sorted, found)
+            })
+            .collect();
+        let scan = GyroScan {
+            max: chunks.iter().map(|c| c.2).max(),
+            gyro_major: chunks.iter().all(|c| c.3) && chunks.windows(2).all(|w| w[0].1 <= w[1].0),
+        };
+        (scan, chunks.iter().find_map(|c| c.4))
+    }
+
+    /// Each gyro's range (`gyros` of them) when the rows are gyro-major.
+    pub(crate) fn ranges(&self, rows: &[RevolutionRow], gyros: usize) -> Option<Vec<Range<usize>>> {
+        self.gyro_major.then(|| {
+            (0..gyros)
+                .map(|g| {
+                    let g = u32::try_from(g).unwrap_or(u32::MAX);
+                    rows.partition_point(|r| r.gyro < g)..rows.partition_point(|r| r.gyro <= g)
+                })
+                .collect()
+        })
+    }
 }
 
 /// One pair's summary over its rows, with the north finding.
@@ -390,13 +477,34 @@ impl North {
     }
 }
 
-/// One gyro's summary over its rows.
-fn gyro_summary(g: &crate::manifest::GyroEntry, plan: &Plan, rs: &[RevolutionRow]) -> GyroSummary {
-    let [fx, fz, tz, tx, tzu, txu, rate, residual] = solve::column_stats(
-        rs,
-        |r| r.complete && r.valid,
-        |r| {
-            [
+/// What one gyro's summary needs of each of its rows, gathered in one pass
+/// (the annotation's: [`uncertainty::annotate_gyro_visiting`]).
+struct GyroGather {
+    /// frame rates x, z, tilts z, x, uncorrected tilts z, x, rate offset,
+    /// residual of the complete, valid rows.
+    columns: solve::ColumnGather<8>,
+    complete: usize,
+    invalid: usize,
+    timing_flagged: usize,
+}
+
+impl GyroGather {
+    fn new(rows: usize) -> GyroGather {
+        GyroGather {
+            columns: solve::ColumnGather::with_capacity(rows),
+            complete: 0,
+            invalid: 0,
+            timing_flagged: 0,
+        }
+    }
+
+    #[inline]
+    fn push(&mut self, r: &RevolutionRow) {
+        self.complete += usize::from(r.complete);
+        self.invalid += usize::from(!r.valid);
+        self.timing_flagged += usize::from(!r.timing_ok);
+        if r.complete && r.valid {
+            self.columns.push([
                 r.frame_rate_x_deg_h,
                 r.frame_rate_z_deg_h,
                 r.tilt_z_urad,
@@ -405,26 +513,49 @@ fn gyro_summary(g: &crate::manifest::GyroEntry, plan: &Plan, rs: &[RevolutionRow
                 r.tilt_x_uncorrected_urad,
                 r.rate_offset_deg_h,
                 r.residual_urad,
-            ]
-        },
-    );
-    let last = rs.iter().rev().find(|r| r.attitude_x_urad.is_finite());
-    let (mut complete, mut invalid, mut timing_flagged) = (0, 0, 0);
-    for r in rs {
-        complete += usize::from(r.complete);
-        invalid += usize::from(!r.valid);
-        timing_flagged += usize::from(!r.timing_ok);
+            ]);
+        }
     }
+}
+
+/// What [`GyroGather`] found: the columns' statistics and the counts.
+struct GyroGathered {
+    columns: [Stat; 8],
+    complete: usize,
+    invalid: usize,
+    timing_flagged: usize,
+}
+
+impl GyroGather {
+    fn finish(self) -> GyroGathered {
+        GyroGathered {
+            columns: self.columns.finish(),
+            complete: self.complete,
+            invalid: self.invalid,
+            timing_flagged: self.timing_flagged,
+        }
+    }
+}
+
+/// One gyro's summary over its rows `rs`, from what was gathered of them.
+fn gyro_summary(
+    g: &crate::manifest::GyroEntry,
+    plan: &Plan,
+    rs: &[RevolutionRow],
+    gathered: &GyroGathered,
+) -> GyroSummary {
+    let [fx, fz, tz, tx, tzu, txu, rate, residual] = gathered.columns;
+    let last = rs.iter().rev().find(|r| r.attitude_x_urad.is_finite());
     GyroSummary {
         name: g.name.clone(),
         rotation_hz: g.rotation_hz,
         phase: None,
         samples_per_revolution: plan.samples_per_revolution(),
         fractional_lag: plan.half().is_fractional() || plan.full().is_fractional(),
-        revolutions_complete: complete,
-        revolutions_partial: rs.len() - complete,
-        revolutions_invalid: invalid,
-        revolutions_timing_flagged: timing_flagged,
+        revolutions_complete: gathered.complete,
+        revolutions_partial: rs.len() - gathered.complete,
+        revolutions_invalid: gathered.invalid,
+        revolutions_timing_flagged: gathered.timing_flagged,
         frame_rate_x_deg_h: fx,
         frame_rate_z_deg_h: fz,
         attitude_x_urad: last.map_or(f64::NAN, |r| r.attitude_x_urad),

@@ -166,10 +166,24 @@ fn npy_format<R: table::Record>(
     if full {
         return Format::Full;
     }
-    match rows
+    let first_unfit = rows
         .par_iter()
-        .position_first(|r| !r.lean_fits(deg_h_per_urad(r)))
-    {
+        .position_first(|r| !r.lean_fits(deg_h_per_urad(r)));
+    npy_format_of(name, first_unfit, full, notes)
+}
+
+/// [`npy_format`] from the index of the first row the lean row would not
+/// hold (found by the caller).
+fn npy_format_of(
+    name: &str,
+    first_unfit: Option<usize>,
+    full: bool,
+    notes: &mut Vec<String>,
+) -> Format {
+    if full {
+        return Format::Full;
+    }
+    match first_unfit {
         None => Format::Lean,
         Some(k) => {
             notes.push(format!(
@@ -216,13 +230,22 @@ fn deg_h_per_urad(rotation_hz: Option<f64>) -> f64 {
 /// An existing `out_dir` is replaced only if it is empty or holds a
 /// `summary.json`: a typo in `--out` must not delete unrelated files.
 pub fn write_results(results: &Results, out_dir: &Path, opts: &OutputOptions) -> Result<Written> {
-    let gyro_labels = labels(
-        out_dir,
-        "gyro",
-        &results.gyro_names,
-        results.rows.iter().map(|r| r.gyro),
-    )?;
+    use rayon::prelude::*;
     let manifest = &results.summary.manifest;
+    let gyro_rate: Vec<f64> = manifest
+        .gyro
+        .iter()
+        .map(|g| deg_h_per_urad(Some(g.rotation_hz)))
+        .collect();
+    // One pass over the rows for the labels' check, each gyro's range of
+    // the rows (for the Allan series and the plot) and the first row the
+    // lean row would not hold.
+    let (scan, first_unfit) = crate::process::GyroScan::and_first(&results.rows, |r| {
+        use table::Record;
+        !opts.full && !r.lean_fits(gyro_rate.get(r.gyro as usize).copied().unwrap_or(0.0))
+    });
+    let gyro_labels = labels(out_dir, "gyro", &results.gyro_names, scan.max)?;
+    let ranges = scan.ranges(&results.rows, results.gyro_names.len());
     let pair_names: Vec<String> = manifest
         .pair
         .iter()
@@ -232,15 +255,10 @@ pub fn write_results(results: &Results, out_dir: &Path, opts: &OutputOptions) ->
         out_dir,
         "pair",
         &pair_names,
-        results.pairs.iter().map(|p| p.pair),
+        results.pairs.par_iter().map(|p| p.pair).max(),
     )?;
     check_replaceable(out_dir, MARKER)?;
 
-    let gyro_rate: Vec<f64> = manifest
-        .gyro
-        .iter()
-        .map(|g| deg_h_per_urad(Some(g.rotation_hz)))
-        .collect();
     let pair_rate: Vec<f64> = manifest
         .pair
         .iter()
@@ -250,13 +268,7 @@ pub fn write_results(results: &Results, out_dir: &Path, opts: &OutputOptions) ->
         })
         .collect();
     let mut notes = Vec::new();
-    let rev_format = npy_format(
-        "revolutions.npy",
-        &results.rows,
-        opts.full,
-        |r| gyro_rate.get(r.gyro as usize).copied().unwrap_or(0.0),
-        &mut notes,
-    );
+    let rev_format = npy_format_of("revolutions.npy", first_unfit, opts.full, &mut notes);
     let pair_format = npy_format(
         "pairs.npy",
         &results.pairs,
@@ -299,13 +311,13 @@ pub fn write_results(results: &Results, out_dir: &Path, opts: &OutputOptions) ->
         })?;
     }
     if opts.revolutions_csv {
-        let allan = crate::allan::revolutions::csv(results);
+        let allan = crate::allan::revolutions::csv_with(results, ranges.as_deref());
         file("allan.csv", &mut |w| w.write_all(allan.as_bytes()))?;
     }
     let json = summary_json_with(&results.summary, Some(&outputs))?;
     file("summary.json", &mut |w| w.write_all(&json))?;
     if opts.plot {
-        let svg = tilt_svg(results);
+        let svg = plot::tilt_svg_with(results, ranges.as_deref());
         file("tilt.svg", &mut |w| w.write_all(svg.as_bytes()))?;
     }
     let dir = if opts.durable {
@@ -355,14 +367,15 @@ fn summary_json_with(summary: &Summary, outputs: Option<&Outputs>) -> Result<Vec
     Ok(bytes)
 }
 
-/// CSV-quoted names per index, checking that every index used has a name.
+/// CSV-quoted names per index, checking that every index used (the
+/// largest is `max_used`) has a name.
 fn labels(
     out_dir: &Path,
     what: &str,
     names: &[String],
-    used: impl Iterator<Item = u32>,
+    max_used: Option<u32>,
 ) -> Result<Vec<Vec<u8>>> {
-    if let Some(bad) = used.max().filter(|&i| i as usize >= names.len()) {
+    if let Some(bad) = max_used.filter(|&i| i as usize >= names.len()) {
         return Err(Error::Output {
             path: out_dir.to_path_buf(),
             reason: format!(
