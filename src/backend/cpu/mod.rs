@@ -498,7 +498,14 @@ fn run_task<S: Simd>(
                         let Samples::F32(all) = ch.samples else {
                             unreachable!("the narrow kernel is only chosen for f32 samples")
                         };
+                        // The samples the next span reads past this
+                        // one's (gyro-major only): fetched while this
+                        // span's sums keep the cores busy.
+                        let mut ahead: &[f32] = &[];
                         let x: &[f32] = if ch.stride == 1 {
+                            let next = ch.offset + hi + 1;
+                            let stop = (next + (hi - lo + 1)).min(ch.offset + ch.len);
+                            ahead = all.get(next..stop).unwrap_or(&[]);
                             &all[ch.offset + lo..=ch.offset + hi]
                         } else {
                             let x = sc.transposed.sized(hi - lo + 1);
@@ -507,7 +514,7 @@ fn run_task<S: Simd>(
                             }
                             x
                         };
-                        angle32::span(s, k, &job.table, x, lo, rs, &mut sc.narrow, out);
+                        angle32::span(s, k, &job.table, x, ahead, lo, rs, &mut sc.narrow, out);
                     }
                     Kernel::Wide(k) => {
                         wide::span(
@@ -593,7 +600,17 @@ fn run_task<S: Simd>(
                     let (e, (lo, hi)) = next_span(job.plan, rr, r.end, &mut sc.revs);
                     rr = e;
                     let x = &t[k * n + lo - rows_lo..=k * n + hi - rows_lo];
-                    angle32::span(s, kernel, &job.table, x, lo, &sc.revs, &mut sc.narrow, out);
+                    angle32::span(
+                        s,
+                        kernel,
+                        &job.table,
+                        x,
+                        &[],
+                        lo,
+                        &sc.revs,
+                        &mut sc.narrow,
+                        out,
+                    );
                 }
             }
         }

@@ -48,6 +48,19 @@ pub(super) fn step<S: Simd, const WRAP: bool>(s: S, a: S::V, b: S::V, w: Wrap32)
 /// Samples ahead of the compact pass's leading load that it prefetches.
 pub(super) const PREFETCH_AHEAD: usize = 512;
 
+/// Asks for the cache line at `p` into L2 only (a hint: `p` need not be valid).
+#[inline(always)]
+pub(super) fn prefetch_l2(p: *const f32) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: a prefetch never faults and changes nothing the program can
+    // observe; SSE is part of the x86-64 baseline.
+    unsafe {
+        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T1 }>(p.cast::<i8>())
+    };
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = p;
+}
+
 /// Asks for the cache line at `p` (a hint: `p` need not be valid).
 #[inline(always)]
 pub(super) fn prefetch(p: *const f32) {

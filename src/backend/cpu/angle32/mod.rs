@@ -26,7 +26,7 @@
 //!   per sample). Where no lane's plain `fl(θ[k+1] − θ[k])` exceeds a
 //!   quarter period that difference is the step: with `k = 0` the exact
 //!   pair is it plus its TwoSum error, which rounds back to it.
-//! - Sums: f32 lanes over blocks of at most [`BLOCK`] window starts
+//! - Sums: f32 lanes over blocks of [`BLOCK_TERMS`]·`LANES` window starts
 //!   (≤ 8 additions per lane), reduced pairwise (≤ 4 more) and flushed to
 //!   f64. A block sum of same-signed terms (the rate offset under a drift)
 //!   is within 12·2⁻²⁴ ≈ 7·10⁻⁷ relative worst case, ~10⁻⁷ typical; the tilt
@@ -86,8 +86,10 @@ use super::simd::{Scalar, Simd};
 use crate::phase::{self, PhaseTable, Rotation};
 use crate::plan::{Lag, Plan, Revolution};
 
-/// Window starts summed in f32 before a flush to f64 (a multiple of every `LANES`).
-pub const BLOCK: usize = 64;
+/// Window starts per lane summed in f32 before a flush to f64: a block is
+/// `BLOCK_TERMS · LANES` window starts (64 on 8 lanes, 128 on 16), so that
+/// the rounding bound per lane (module docs) is the same on every path.
+pub const BLOCK_TERMS: usize = 8;
 
 /// The compact form (one rounded f32 per difference, no low parts) is used
 /// for a span when every |D| (or |D − R|) ≤ this bound (rad). Its error,
@@ -354,12 +356,16 @@ use reduce::{View, revolution_sums};
 #[allow(clippy::too_many_arguments)]
 /// The statistics of `revs`, whose footprints all lie in `x`
 /// (`x[0]` is channel sample `base`). Appends one [`RevStats`](crate::stats::RevStats) per revolution.
+/// `ahead` (possibly empty) is what the next span will read past `x`: the
+/// sums of long revolutions ask for it from memory as they go (a hint; it
+/// changes no result).
 #[inline(always)]
 pub fn span<S: Simd>(
     s: S,
     k: &Angle32,
     table: &PhaseTable,
     x: &[f32],
+    ahead: &[f32],
     base: usize,
     revs: &[Revolution],
     b: &mut Buffers,
@@ -478,6 +484,7 @@ pub fn span<S: Simd>(
             table.sin32(),
             ab,
             rev.end - rev.start,
+            ahead.get(o..).unwrap_or(&[]),
         );
         sums[3] += twice_offset * (rev.end - rev.start) as f64;
         let mut st = super::finish(table, rev, sums, k.scale, &mut rotation, ab);

@@ -2,6 +2,7 @@
 //! starts from the span's difference arrays, in f32 lanes about the
 //! revolution's predictor, flushed to f64 per block.
 
+use super::exact::prefetch_l2;
 use super::*;
 
 /// Lane masks: `MASK[16 − r..]` starts with r all-ones lanes, then zeros.
@@ -131,7 +132,9 @@ pub(super) unsafe fn accumulate<S: Simd, const MASKED: bool, const COMPACT: bool
 
 /// Stage 2: the sums of `len` window starts from `v`, weighted by the tables
 /// from j = 0. The arrays must stay readable one vector past `len`
-/// ([`TAIL_PAD`]; the tables are zero-padded).
+/// ([`TAIL_PAD`]; the tables are zero-padded). The lines of `ahead` up to
+/// `len` are prefetched on the way, one per vector (stage 2 runs from the
+/// caches, so the memory would otherwise idle while it does).
 #[inline(always)]
 pub(super) fn revolution_sums<S: Simd>(
     s: S,
@@ -140,11 +143,12 @@ pub(super) fn revolution_sums<S: Simd>(
     sn: &[f32],
     predictor: [f32; 2],
     len: usize,
+    ahead: &[f32],
 ) -> [f64; 4] {
     if v.compact {
-        revolution_sums_for::<S, true>(s, v, c, sn, predictor, len)
+        revolution_sums_for::<S, true>(s, v, c, sn, predictor, len, ahead)
     } else {
-        revolution_sums_for::<S, false>(s, v, c, sn, predictor, len)
+        revolution_sums_for::<S, false>(s, v, c, sn, predictor, len, ahead)
     }
 }
 
@@ -156,6 +160,7 @@ pub(super) fn revolution_sums_for<S: Simd, const COMPACT: bool>(
     sn: &[f32],
     predictor: [f32; 2],
     len: usize,
+    ahead: &[f32],
 ) -> [f64; 4] {
     let pv = (s.splat(predictor[0]), s.splat(predictor[1]));
     let padded = len.next_multiple_of(S::LANES);
@@ -174,11 +179,15 @@ pub(super) fn revolution_sums_for<S: Simd, const COMPACT: bool>(
     let mut out = [0.0f64; 4];
     let mut j = 0;
     while j < padded {
-        let block_end = (j + BLOCK).min(padded);
+        let block_end = (j + BLOCK_TERMS * S::LANES).min(padded);
         // Two accumulator sets: twice the independent FMA chains.
         let mut a = [s.splat(0.0); 4];
         let mut b = [s.splat(0.0); 4];
         while j + 2 * S::LANES <= block_end && j + 2 * S::LANES <= len {
+            if j + 2 * S::LANES <= ahead.len() {
+                prefetch_l2(ahead[j..].as_ptr());
+                prefetch_l2(ahead[j + S::LANES..].as_ptr());
+            }
             // SAFETY: j + 2·LANES ≤ len ≤ every array's length (asserted).
             unsafe {
                 accumulate::<S, false, COMPACT>(s, &mut a, v, cp, sp, pv, j, ones);
