@@ -41,6 +41,8 @@ pub trait Simd: Copy {
     /// `a·b + c`, fused where the instruction set has FMA. Only used where
     /// either rounding is acceptable (accumulation) or both are exact.
     fn mul_add(self, a: Self::V, b: Self::V, c: Self::V) -> Self::V;
+    /// `c − a·b`, fused where the instruction set has FMA (as [`Simd::mul_add`]).
+    fn neg_mul_add(self, a: Self::V, b: Self::V, c: Self::V) -> Self::V;
     /// Bitwise `a & m` (lane masks of all-ones or all-zero bits: a select
     /// that also clears NaN, unlike a multiplication by 0).
     fn and(self, a: Self::V, m: Self::V) -> Self::V;
@@ -159,6 +161,10 @@ impl Simd for Scalar {
         a * b + c
     }
     #[inline(always)]
+    fn neg_mul_add(self, a: f32, b: f32, c: f32) -> f32 {
+        c - a * b
+    }
+    #[inline(always)]
     fn any_above(self, v: f32, hi: f32) -> bool {
         above(v, hi)
     }
@@ -221,6 +227,10 @@ impl Simd for Portable {
     #[inline(always)]
     fn mul_add(self, a: Self::V, b: Self::V, c: Self::V) -> Self::V {
         std::array::from_fn(|l| a[l] * b[l] + c[l])
+    }
+    #[inline(always)]
+    fn neg_mul_add(self, a: Self::V, b: Self::V, c: Self::V) -> Self::V {
+        std::array::from_fn(|l| c[l] - a[l] * b[l])
     }
     #[inline(always)]
     fn and(self, a: Self::V, m: Self::V) -> Self::V {
@@ -316,6 +326,11 @@ mod x86 {
         fn mul_add(self, a: __m256, b: __m256, c: __m256) -> __m256 {
             // SAFETY: FMA detected (token).
             unsafe { _mm256_fmadd_ps(a, b, c) }
+        }
+        #[inline(always)]
+        fn neg_mul_add(self, a: __m256, b: __m256, c: __m256) -> __m256 {
+            // SAFETY: FMA detected (token).
+            unsafe { _mm256_fnmadd_ps(a, b, c) }
         }
         #[inline(always)]
         fn and(self, a: __m256, m: __m256) -> __m256 {
@@ -471,6 +486,11 @@ mod x86 {
             unsafe { _mm512_fmadd_ps(a, b, c) }
         }
         #[inline(always)]
+        fn neg_mul_add(self, a: __m512, b: __m512, c: __m512) -> __m512 {
+            // SAFETY: AVX-512F detected (token).
+            unsafe { _mm512_fnmadd_ps(a, b, c) }
+        }
+        #[inline(always)]
         fn any_above(self, v: __m512, hi: __m512) -> bool {
             // SAFETY: AVX-512F detected (token). NLE_UQ: not ≤, true for NaN.
             unsafe { _mm512_cmp_ps_mask::<_CMP_NLE_UQ>(v, hi) != 0 }
@@ -581,6 +601,43 @@ mod tests {
                 -1.0
             };
             assert_eq!(v, want, "{} lanes: destination column {c}, row {r}", l);
+        }
+    }
+
+    /// `neg_mul_add` of token `s` is `c − a·b` in every lane: values whose
+    /// product and difference are exact in f32 (so fused or not, the
+    /// result is one number), with a sign per lane.
+    fn check_neg_mul_add<S: Simd>(s: S) {
+        let a: Vec<f32> = (0..16).map(|i| 1.5 + i as f32 * 0.25).collect();
+        let b: Vec<f32> = (0..16)
+            .map(|i| if i % 2 == 0 { -2.0 } else { 0.75 })
+            .collect();
+        let c: Vec<f32> = (0..16).map(|i| 100.0 - i as f32).collect();
+        let mut got = [f32::NAN; 16];
+        // SAFETY: `got` holds 16 ≥ LANES f32, borrowed by nothing else.
+        unsafe {
+            s.store_ptr(
+                got.as_mut_ptr(),
+                s.neg_mul_add(s.load(&a), s.load(&b), s.load(&c)),
+            )
+        };
+        for l in 0..S::LANES {
+            assert_eq!(got[l], c[l] - a[l] * b[l], "{} lanes: lane {l}", S::LANES);
+        }
+    }
+
+    #[test]
+    fn neg_mul_add_on_every_available_path() {
+        check_neg_mul_add(Scalar);
+        check_neg_mul_add(Portable);
+        #[cfg(target_arch = "x86_64")]
+        {
+            if let Some(t) = Avx2::new() {
+                check_neg_mul_add(t);
+            }
+            if let Some(t) = Avx512::new() {
+                check_neg_mul_add(t);
+            }
         }
     }
 

@@ -118,7 +118,9 @@ pub(super) unsafe fn accumulate<S: Simd, const MASKED: bool, const COMPACT: bool
             )
         };
         let (cj, sj) = (s.load_ptr(c.add(j)), s.load_ptr(sn.add(j)));
-        let mut e = s.sub(y, s.mul_add(predictor.0, cj, s.mul(predictor.1, sj)));
+        // Two fused steps, `(y − a·c) − b·s`: two roundings and two
+        // operations where `y − (a·c + b·s)` took three of each.
+        let mut e = s.neg_mul_add(predictor.1, sj, s.neg_mul_add(predictor.0, cj, y));
         if MASKED {
             e = s.and(e, mask);
             r = s.and(r, mask);
