@@ -39,6 +39,9 @@ pub struct PhaseTable {
     /// The same three sums of the f32 weights (exact products in f64), for
     /// kernels that weight with [`PhaseTable::cos32`] and [`PhaseTable::sin32`].
     prefix32: Vec<[f64; 3]>,
+    /// `[Σ c₃₂·δc, Σ s₃₂·δc, Σ c₃₂·δs, Σ s₃₂·δs]` at index `L`, with `δc =
+    /// cos a_j − c₃₂` the f32 weight's rounding ([`PhaseTable::to_f64_weights`]).
+    prefix_cross: Vec<[f64; 4]>,
     omega_per_sample: f64,
 }
 
@@ -121,17 +124,30 @@ impl PhaseTable {
         let cos32: Vec<f32> = cos64.iter().map(|&x| x as f32).collect();
         let sin32: Vec<f32> = sin64.iter().map(|&x| x as f32).collect();
         let mut prefix32 = Vec::with_capacity(len + 1);
+        let mut prefix_cross = Vec::with_capacity(len + 1);
         let mut acc = [0.0f64; 3];
+        let mut cross = [0.0f64; 4];
         prefix32.push(acc);
+        prefix_cross.push(cross);
         for j in 0..len {
             let (c, s) = (f64::from(cos32[j]), f64::from(sin32[j]));
             acc = [acc[0] + c * c, acc[1] + s * s, acc[2] + c * s];
             prefix32.push(acc);
+            // The roundings of the weights (exact: Sterbenz).
+            let (dc, ds) = (cos64[j] - c, sin64[j] - s);
+            cross = [
+                cross[0] + c * dc,
+                cross[1] + s * dc,
+                cross[2] + c * ds,
+                cross[3] + s * ds,
+            ];
+            prefix_cross.push(cross);
         }
         PhaseTable {
             cos32,
             sin32,
             prefix32,
+            prefix_cross,
             cos64,
             sin64,
             prefix_cc,
@@ -195,6 +211,34 @@ impl PhaseTable {
     #[inline]
     pub fn sums32(&self, count: usize) -> [f64; 3] {
         self.prefix32[count]
+    }
+
+    /// `[Σy·cos a, Σy·sin a]` with the f64 weights over the first `count`
+    /// window-start offsets, from the same sums `f32_sums` taken with the
+    /// f32 weights (what the f32 kernels compute).
+    ///
+    /// Why: the solve's normal matrix is that of the f64 weights
+    /// ([`PhaseTable::weight_sums`]). Sums with the f32 weights `c₃₂ = c −
+    /// δc` put `Σy·δc ≈ C·Σc·δc ≈ C·10⁻⁸·√n` into the fitted part of `Σy²`,
+    /// and the residual, a near-complete cancellation, takes
+    /// `C·√(2·10⁻⁸/n)` from it (1 µrad at C = 0.01 rad, n = 16). With `y =
+    /// C·c₃₂ + S·s₃₂ + r` (C, S the least-squares fit on the f32 weights,
+    /// so `Σr·c₃₂ = Σr·s₃₂ = 0`): `Σy·c = Σy·c₃₂ + C·Σc₃₂·δc + S·Σs₃₂·δc +
+    /// Σr·δc`, and likewise for sin. Only `Σr·δc` (the residual times 10⁻⁸)
+    /// is left out. A singular f32 normal matrix (too few offsets to fit)
+    /// returns the sums unchanged.
+    #[inline]
+    pub fn to_f64_weights(&self, count: usize, f32_sums: [f64; 2]) -> [f64; 2] {
+        let [cc, ss, cs] = self.prefix32[count];
+        let det = cc * ss - cs * cs;
+        // (NaN included: a NaN determinant is no fit either.)
+        if det.is_nan() || det <= 0.0 {
+            return f32_sums;
+        }
+        let [yc, ys] = f32_sums;
+        let (c, s) = ((yc * ss - ys * cs) / det, (ys * cc - yc * cs) / det);
+        let [xcc, xsc, xcs, xss] = self.prefix_cross[count];
+        [yc + c * xcc + s * xsc, ys + c * xcs + s * xss]
     }
 
     /// `[Σy·cos φ, Σy·sin φ]` of revolution `rev` from the table-weighted
@@ -313,6 +357,61 @@ impl PickWeights {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `to_f64_weights` turns sums with the f32 weights into those with the
+    /// f64 weights, for a sinusoid far larger than its residual, on full
+    /// and partial revolutions. What it leaves out is `Σr·δc` (docs): the
+    /// test bounds it by `max|r|·Σ|δc|` (plus f64 rounding of sums of size
+    /// |C|·n), and checks that the uncorrected sums are farther off than
+    /// that, so that the check can fail.
+    #[test]
+    fn sums_with_the_f32_weights_become_those_with_the_f64_weights() {
+        use crate::manifest::{GyroEntry, Quantity};
+        for n in [16.0f64, 50.0, 2000.0] {
+            let g = GyroEntry {
+                name: "g".into(),
+                rotation_hz: 100.0 / n,
+                phase0_deg: 0.0,
+            };
+            let plan = crate::plan::Plan::new(&g, 100.0, 10 * n as usize, Quantity::Angle).unwrap();
+            let t = PhaseTable::new(&plan);
+            let (c_amp, s_amp) = (0.01, -0.006);
+            for count in [n as usize, n as usize - 1, n as usize / 2 + 3] {
+                let r = |j: usize| 1e-6 * ((j * 7919 % 13) as f64 - 6.0);
+                let y = |j: usize| c_amp * t.cos64()[j] + s_amp * t.sin64()[j] + r(j);
+                let mut f32_sums = [0.0; 2];
+                let mut f64_sums = [0.0; 2];
+                let (mut max_r, mut sum_dc, mut sum_ds) = (0.0f64, 0.0, 0.0);
+                for j in 0..count {
+                    let (c32, s32) = (f64::from(t.cos32()[j]), f64::from(t.sin32()[j]));
+                    f32_sums[0] += y(j) * c32;
+                    f32_sums[1] += y(j) * s32;
+                    f64_sums[0] += y(j) * t.cos64()[j];
+                    f64_sums[1] += y(j) * t.sin64()[j];
+                    max_r = max_r.max(r(j).abs());
+                    sum_dc += (t.cos64()[j] - c32).abs();
+                    sum_ds += (t.sin64()[j] - s32).abs();
+                }
+                let got = t.to_f64_weights(count, f32_sums);
+                let rounding = 8.0 * f64::EPSILON * (c_amp.abs() + s_amp.abs()) * count as f64;
+                for (k, bound) in [max_r * sum_dc, max_r * sum_ds].into_iter().enumerate() {
+                    let bound = bound + rounding;
+                    let (err, before) = (
+                        (got[k] - f64_sums[k]).abs(),
+                        (f32_sums[k] - f64_sums[k]).abs(),
+                    );
+                    assert!(
+                        err <= bound,
+                        "n {n}, count {count}, sum {k}: off by {err:e} > {bound:e}"
+                    );
+                    assert!(
+                        before > 10.0 * bound,
+                        "n {n}, count {count}, sum {k}: the f32 weights were already close ({before:e})"
+                    );
+                }
+            }
+        }
+    }
     use crate::manifest::{GyroEntry, Quantity};
 
     #[test]

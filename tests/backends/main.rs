@@ -19,4 +19,5 @@ mod gpu;
 mod gpu_device;
 mod gpu_shaders;
 mod invalid_samples;
+mod large_tilt;
 mod phase_channel;

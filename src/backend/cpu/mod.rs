@@ -213,6 +213,37 @@ pub(crate) fn finish(
     let yc = k[0] + a * cc + b * cs;
     let ys = k[1] + a * cs + b * ss;
     let y2 = k[2] + 2.0 * (a * k[0] + b * k[1]) + a * a * cc + 2.0 * a * b * cs + b * b * ss;
+    // The solve's normal matrix is the f64 weights' (the residual cancels
+    // almost completely: `PhaseTable::to_f64_weights`).
+    let yc_ys = table.to_f64_weights(rev.end - rev.start, [yc, ys]);
+    stats_of(table, rev, yc_ys, y2, k[3], scale, rotation)
+}
+
+/// [`finish`] for sums `k` taken with the f64 weights about no predictor
+/// (the f64 kernel): they are the sums of `y₄` themselves.
+#[inline]
+pub(crate) fn finish_f64(
+    table: &PhaseTable,
+    rev: &Revolution,
+    k: [f64; 4],
+    scale: f64,
+    rotation: &mut Rotation,
+) -> RevStats {
+    stats_of(table, rev, [k[0], k[1]], k[2], k[3], scale, rotation)
+}
+
+/// A revolution's [`RevStats`] from the f64-weighted sums of `y₄` in the
+/// table's frame, `Σy₄²` and the rate sum, in the kernel's unit.
+#[inline]
+fn stats_of(
+    table: &PhaseTable,
+    rev: &Revolution,
+    [yc, ys]: [f64; 2],
+    y2: f64,
+    rate: f64,
+    scale: f64,
+    rotation: &mut Rotation,
+) -> RevStats {
     let q = 0.25 * scale;
     let [sum_y_cos, sum_y_sin] = PhaseTable::rotate([q * yc, q * ys], rotation.of(table, rev));
     RevStats {
@@ -220,7 +251,7 @@ pub(crate) fn finish(
         sum_y_sin,
         sum_y2: q * q * y2,
         picks: [f64::NAN; 4],
-        rate_sum: scale * k[3],
+        rate_sum: scale * rate,
         invalid: 0,
     }
 }

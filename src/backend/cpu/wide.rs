@@ -236,7 +236,7 @@ pub fn span(
             sums[2] += y * y;
             sums[3] += d1[j] + d2[j];
         }
-        let mut st = super::finish(table, rev, sums, scale, &mut rotation, [0.0; 2]);
+        let mut st = super::finish_f64(table, rev, sums, scale, &mut rotation);
         for (pick, p) in st.picks.iter_mut().zip(&rev.picks) {
             if let Some(p) = p {
                 *pick = phase::interpolate_pick(p, |i| q * y4(i - base));

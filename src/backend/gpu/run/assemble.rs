@@ -79,8 +79,12 @@ pub(super) fn assemble(job: &Job<'_, '_>) -> Vec<RevStats> {
         .zip(&job.acc)
         .map(|(rev, acc)| {
             let r = rotation.of(&job.table, &rev);
-            let [sum_y_cos, sum_y_sin] =
-                PhaseTable::rotate([acc.y_cos * scale, acc.y_sin * scale], r);
+            // The device weights with the f32 table; the solve's normal
+            // matrix is the f64 table's (`PhaseTable::to_f64_weights`).
+            let [y_cos, y_sin] = job
+                .table
+                .to_f64_weights(rev.end - rev.start, [acc.y_cos, acc.y_sin]);
+            let [sum_y_cos, sum_y_sin] = PhaseTable::rotate([y_cos * scale, y_sin * scale], r);
             let mut picks = [f64::NAN; 4];
             for (q, pick) in rev.picks.iter().enumerate() {
                 if let Some(p) = pick {
