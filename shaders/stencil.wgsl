@@ -37,10 +37,12 @@ struct Item {
     pad: u32,
 }
 
-// Every sum as an unevaluated (hi, lo) pair: the fit residual is the
-// difference of sum y^2 and the fitted energy, which cancels almost
-// completely, so plain f32 sums (error ~1e-7 of sum y^2) would leave
-// sqrt(1e-7 sum y^2 / n) in it (0.01 to 0.03 uRad for a 300 uRad tilt).
+// Every sum as an unevaluated (hi, lo) pair of exact products: the fit
+// residual is the difference of sum y^2 and the fitted energy, which cancels
+// almost completely, so plain f32 sums (error ~1e-7 of sum y^2) would leave
+// sqrt(1e-7 sum y^2 / n) in it (0.01 to 0.03 uRad for a 300 uRad tilt), and
+// products rounded to f32 each on its own would leave ~1e-4 of the tilt
+// (0.95 uRad at 0.01 rad).
 struct Partial {
     y_cos: vec2<f32>,
     y_sin: vec2<f32>,
@@ -64,6 +66,23 @@ fn two_sum(a: f32, b: f32) -> vec2<f32> {
     let bp = s - a * params.one;
     let ap = s - bp;
     return vec2<f32>(s, (a - ap) + (b - bp));
+}
+
+// a = hi + lo, each half with at most 12 significant bits (Veltkamp's
+// split, 4097 = 2^12 + 1; `one` as in two_sum).
+fn split(a: f32) -> vec2<f32> {
+    let t = 4097.0 * a;
+    let hi = t - (t - a * params.one);
+    return vec2<f32>(hi, a - hi);
+}
+
+// a * b = p + e exactly (Dekker's product): every partial product of the
+// halves is exact, so contracting any of them into an FMA changes nothing.
+fn two_prod(a: f32, b: f32) -> vec2<f32> {
+    let p = a * b;
+    let x = split(a);
+    let y = split(b);
+    return vec2<f32>(p, ((x.x * y.x - p) + x.x * y.y + x.y * y.x) + x.y * y.y);
 }
 
 // (hi, lo) + (hi, lo), renormalised.
@@ -161,9 +180,9 @@ struct Sums {
 
 fn add_terms(acc: Sums, s: Stencil, t: vec2<f32>) -> Sums {
     return Sums(
-        df_add(acc.yc, vec2<f32>(s.y * t.x, 0.0)),
-        df_add(acc.ys, vec2<f32>(s.y * t.y, 0.0)),
-        df_add(acc.y2, vec2<f32>(s.y * s.y, 0.0)),
+        df_add(acc.yc, two_prod(s.y, t.x)),
+        df_add(acc.ys, two_prod(s.y, t.y)),
+        df_add(acc.y2, two_prod(s.y, s.y)),
         df_add(acc.rate, s.rate),
     );
 }

@@ -328,3 +328,22 @@ fn gpu_selection_fails_clearly_or_runs() {
         }
     }
 }
+
+/// The large-tilt cases of `large_tilt` (derivation there) on the device,
+/// with both reductions: the weights' correction and the shader's exact
+/// products together keep the residual within 0.01 µrad.
+#[test]
+fn large_tilts_agree_with_the_reference() {
+    for reduction in [Reduction::Workgroup, Reduction::Thread] {
+        let Some(gpu) = gpu(GpuOptions {
+            reduction: Some(reduction),
+            ..GpuOptions::default()
+        }) else {
+            return;
+        };
+        let mut tally = Tally::new(format!("large tilts, gpu, {reduction:?}"));
+        for case in crate::large_tilt::cases() {
+            tally.add(check(&case, &gpu));
+        }
+    }
+}

@@ -12,12 +12,11 @@
 //! is second order, and the f32 arithmetic's own error, ~10⁻⁷ of the tilt
 //! (10⁻³ µrad at 0.01 rad), is below the harness's 0.01 µrad.
 //!
-//! The cpu paths only. The gpu backend gets the same weight correction, but
-//! its shader rounds each product `y·cos`, `y·sin`, `y²` to f32 on its own,
-//! which leaves `A·√(2⁻²⁴·√(3n/8)/√3/n)` in the residual: 0.95 µrad in the
-//! same case, within 0.01 µrad only up to tilts of ~2 mrad (at a residual
-//! of 1 µrad). Exact products (Dekker's) in the shader would take it out;
-//! not done (the shader has never run on a card to time them).
+//! The gpu backend runs the same cases (`gpu.rs`): it gets the same weight
+//! correction, and its shader forms each product `y·cos`, `y·sin`, `y²`
+//! exactly (Dekker's) before the double-f32 sums. Rounded to f32 each on its
+//! own, they left `A·√(2⁻²⁴·√(3n/8)/√3/n)` in the residual (0.95 µrad in the
+//! same case).
 
 use crate::harness::{Case, LAYOUTS, Tally, check};
 

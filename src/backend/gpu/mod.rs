@@ -65,12 +65,19 @@
 //! - DF input (hi, lo) represents chunk-relative θ to 2⁻⁴⁸·|θ|: 1.2·10⁻¹⁰ rad
 //!   at |θ| = 3.5·10⁴ rad, far past any chunk's drift.
 //!
-//! Sums: `Σ y·cos βk` in f32 over at most 1024 terms (4 per thread, then a
-//! 256-way tree; or, in [`Reduction::Thread`], 256 terms summed with TwoSum
-//! compensation): relative error ≤ 12·2⁻²⁴ of `Σ|y|`, plus 2⁻²⁵·Σ|y| from the
-//! f32 weights; partials add in f64. The tilt `C ≈ (2/n)Σ y cos φ` so errs by
-//! ≤ (4/π)·(max|δy| + 10⁻⁶·max|y|): 10⁻¹⁰ rad for a 100 µrad signal. The rate
-//! sums are reduced in double-f32 (TwoSum at every step): relative 2⁻⁴⁰.
+//! Sums: each product `y·cos βk`, `y·sin βk`, `y²` is formed exactly as a
+//! (hi, lo) pair (Dekker's product on Veltkamp's split) and summed in
+//! double-f32 (TwoSum at every step, 4 terms per thread then a 256-way tree;
+//! or, in [`Reduction::Thread`], up to 256 terms in one thread): relative
+//! 2⁻⁴⁰ of `Σ|y|`; partials add in f64. The weights are the f32 table's,
+//! whose sums the host turns into the f64 table's
+//! ([`crate::phase::PhaseTable::to_f64_weights`]) before the solve, so that
+//! `Σy²` and the fitted energy refer to the same weights: the residual, their
+//! near-complete difference, then carries no first-order rounding (products
+//! rounded each on its own left ~10⁻⁴ of the tilt in it: 0.95 µrad at
+//! 0.01 rad, `tests/backends/large_tilt.rs`). The tilt `C ≈ (2/n)Σ y cos φ`
+//! errs by ≤ (4/π)·max|δy|: 10⁻¹⁰ rad for a 100 µrad signal. The rate sums
+//! are reduced in double-f32 as well.
 //! The tests assert the 0.01 µrad and 10⁻⁶ targets directly.
 //!
 //! # Selection
