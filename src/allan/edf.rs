@@ -359,8 +359,10 @@ fn binom(n: i32, k: i32) -> f64 {
     (0..k).fold(1.0, |acc, i| acc * (n - i) as f64 / (i + 1) as f64)
 }
 
-/// Greenhall 2003 eq 10.
-#[inline(always)]
+/// Greenhall 2003 eq 10. Out of line: with `sz`, `sx` and `sw` inlined into
+/// each of `edf_greenhall`'s call sites, that one function was 230 KB of
+/// machine code (the largest in the binary, for a few calls per τ).
+#[inline(never)]
 fn basic_sum(j: f64, big_m: f64, s: f64, f: f64, alpha: i32, d: i32) -> f64 {
     let first = sz(0.0, f, alpha, d).powi(2);
     let second = (1.0 - j / big_m) * sz(j / s, f, alpha, d).powi(2);
