@@ -749,6 +749,25 @@ impl Revolutions {
         self.range(0..self.len())
     }
 
+    /// The first position whose revolution's first window start is at or
+    /// after `t`: `partition_point(|v| v.start < t)`, by a binary search
+    /// over the revolutions' bounds alone (no picks or footprint made).
+    /// Cutting sample-major input into segments asks for it twice per
+    /// gyro and segment: through `partition_point` those searches made 3 %
+    /// of the kernel's time at 2 rotations/s.
+    pub fn first_starting_at(&self, t: usize) -> usize {
+        let (mut lo, mut hi) = (0, self.len());
+        while lo < hi {
+            let mid = lo + (hi - lo) / 2;
+            if self.geometry.bounds(self.number(mid)).0 < t {
+                lo = mid + 1;
+            } else {
+                hi = mid;
+            }
+        }
+        lo
+    }
+
     /// The first position whose revolution fails `pred`, for a `pred` that
     /// holds on a prefix (binary search, like `slice::partition_point`).
     pub fn partition_point(&self, pred: impl Fn(&Revolution) -> bool) -> usize {

@@ -237,6 +237,18 @@ fn on_demand_revolutions_equal_the_sequential_walk() {
                     p.complete_revolutions(),
                     want.iter().filter(|r| r.complete).count()
                 );
+                // The search by first window start (sample-major segments)
+                // is the partition point of the revolutions themselves.
+                let revs = p.revolutions();
+                let mut probes = vec![0, 1, len / 3, len / 2, len, len + 5];
+                probes.extend(want.iter().flat_map(|r| [r.start, r.start + 1]).step_by(3));
+                for t in probes {
+                    assert_eq!(
+                        revs.first_starting_at(t),
+                        revs.partition_point(|v| v.start < t),
+                        "rate {f}, phase {phase0}, {len} samples: t = {t}"
+                    );
+                }
                 let longest = want.iter().map(|r| r.end - r.start).max().unwrap_or(0);
                 assert!(longest <= p.revolutions().max_window_starts());
                 // Reverse iteration and positions agree too.

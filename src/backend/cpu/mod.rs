@@ -208,21 +208,44 @@ pub(crate) fn finish(
     rotation: &mut Rotation,
     predictor: [f32; 2],
 ) -> RevStats {
-    let (a, b) = (f64::from(predictor[0]), f64::from(predictor[1]));
-    let [cc, ss, cs] = table.sums32(rev.end - rev.start);
-    let yc = k[0] + a * cc + b * cs;
-    let ys = k[1] + a * cs + b * ss;
-    let y2 = k[2] + 2.0 * (a * k[0] + b * k[1]) + a * a * cc + 2.0 * a * b * cs + b * b * ss;
-    let q = 0.25 * scale;
-    let [sum_y_cos, sum_y_sin] = PhaseTable::rotate([q * yc, q * ys], rotation.of(table, rev));
+    let (sum_y_cos, sum_y_sin, sum_y2) = fitted_sums(
+        table.sums32(rev.end - rev.start),
+        rotation.of(table, rev),
+        [k[0], k[1], k[2]],
+        scale,
+        predictor,
+    );
     RevStats {
         sum_y_cos,
         sum_y_sin,
-        sum_y2: q * q * y2,
+        sum_y2,
         picks: [f64::NAN; 4],
         rate_sum: scale * k[3],
         invalid: 0,
     }
+}
+
+/// [`finish`]'s arithmetic: `(Σy·cos φ, Σy·sin φ, Σy²)` in radians from
+/// the sums about the predictor `k = [Σe·c, Σe·s, Σe²]`, the table's
+/// `[Σc², Σs², Σcs]` of the revolution's length and its rotation
+/// `(sin δ, cos δ)`. One function for the per-revolution path and the
+/// lanes of a vertical group (which share the last two), so both give the
+/// same numbers.
+#[inline(always)]
+pub(crate) fn fitted_sums(
+    [cc, ss, cs]: [f64; 3],
+    rotation: (f64, f64),
+    k: [f64; 3],
+    scale: f64,
+    predictor: [f32; 2],
+) -> (f64, f64, f64) {
+    let (a, b) = (f64::from(predictor[0]), f64::from(predictor[1]));
+    let yc = k[0] + a * cc + b * cs;
+    let ys = k[1] + a * cs + b * ss;
+    let y2 = k[2] + 2.0 * (a * k[0] + b * k[1]) + a * a * cc + 2.0 * a * b * cs + b * b * ss;
+    let q = 0.25 * scale;
+    let [sum_y_cos, sum_y_sin] = PhaseTable::rotate([q * yc, q * ys], rotation);
+    (sum_y_cos, sum_y_sin, q * q * y2)
 }
 
 /// Reusable per-worker scratch of the CPU kernels.
@@ -366,7 +389,7 @@ fn tasks(jobs: &[Job<'_>]) -> Vec<Task> {
                     .iter()
                     .map(|j| {
                         let r = j.plan.revolutions();
-                        r.partition_point(|v| v.start < t0)..r.partition_point(|v| v.start < t1)
+                        r.first_starting_at(t0)..r.first_starting_at(t1)
                     })
                     .collect();
                 if revs.iter().any(|r| !r.is_empty()) {
@@ -440,26 +463,38 @@ fn next_span(
     let head = all.get(r);
     let first = head.start;
     out.push(head);
-    // A linear walk: these revolutions are processed next anyway (the one
-    // that ends the span is computed twice). Runs of whole-n shifts of one
+    // A linear walk: these revolutions are processed next anyway (one that
+    // ends past the target is computed and dropped). Runs of whole-n shifts of one
     // anchor (most of a long recording) are made from the anchor, which
     // stays in registers: shifting the revolution just pushed read back
-    // what the push had stored, a stall per revolution.
-    let (mut anchor, mut k, mut run) = (head, 0, all.shift_run(&head));
+    // what the push had stored, a stall per revolution. How many of a run
+    // fit in the span is known before it is made (the k-th shift ends at
+    // `anchor.end + k·n`), so a run is one loop without a test per
+    // revolution, into room reserved once.
     let mut e = r + 1;
+    let mut anchor = head;
     while e < end {
-        let v = if k < run {
-            k += 1;
-            all.shifted(&anchor, k)
-        } else {
-            let v = all.get(e);
-            (anchor, k, run) = (v, 0, all.shift_run(&v));
-            v
-        };
+        let run = all.shift_run(&anchor);
+        if run > 0 {
+            let step = anchor.end - anchor.start;
+            // Shifts k = 1 ..= take: each ends within the target and
+            // before `end`; `run` of them exist.
+            let room = (first + target).saturating_sub(anchor.end) / step;
+            let take = run.min(room).min(end - e);
+            out.reserve(take);
+            out.extend((1..=take).map(|k| all.shifted(&anchor, k)));
+            e += take;
+            if take < run.min(end - e + take) || e == end {
+                break;
+            }
+            // The run ended inside the span: its successor is computed.
+        }
+        let v = all.get(e);
         if v.end - first > target {
             break;
         }
         out.push(v);
+        anchor = v;
         e += 1;
     }
     // Footprints grow with the revolution index (each starts at most two
@@ -472,6 +507,19 @@ fn next_span(
             .all(|v| v.footprint.0 >= lo && v.footprint.1 <= hi)
     );
     (e, (lo, hi))
+}
+
+/// Asks for the cache line at `p` (a hint: it never faults).
+#[inline(always)]
+fn prefetch(p: *const f32) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: a prefetch never faults and changes nothing the program can
+    // observe; SSE is part of the x86-64 baseline.
+    unsafe {
+        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(p.cast::<i8>())
+    };
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = p;
 }
 
 /// Runs one task with the kernels of `s` (monomorphised per path in [`dispatch`]).
@@ -561,6 +609,16 @@ fn run_task<S: Simd>(
             while r0 < n {
                 let rows = TRANSPOSE_ROWS.min(n - r0);
                 let block = &src[r0 * stride..(r0 + rows - 1) * stride + width];
+                // The next block's rows asked for now, one line each (the
+                // group's `width` f32 of a row): rows a whole stride apart
+                // cross a page every few rows, where the hardware's stream
+                // prefetch stops, so without the hint every block began
+                // with a wait for memory.
+                for row in r0 + rows..(r0 + 2 * rows).min(n) {
+                    if let Some(v) = src.get(row * stride) {
+                        prefetch(v);
+                    }
+                }
                 // Whole LANES × LANES tiles in registers, the edges one by one.
                 let l = angle32::lanes(s);
                 let (tile_cols, tile_rows) = (width / l * l, rows / l * l);

@@ -531,17 +531,65 @@ mod x86 {
             dst: *mut f32,
             dst_stride: usize,
         ) {
-            let avx2 = Avx2(());
-            // SAFETY: AVX2 detected (the token's contract); the four 8 × 8
-            // quarters lie inside the 16 × 16 tile and its destination.
+            // SAFETY: AVX-512F detected (token); 16 rows of 16 readable f32
+            // and 16 writable runs of 16 (the caller's contract); unaligned
+            // access. Plain loops, no closures: a closure is compiled
+            // without the entry point's features and its intrinsics would
+            // not inline.
+            //
+            // The tile as four 8 × 8 quarters A (rows 0..8, columns 0..8),
+            // B (rows 0..8, columns 8..16), C, D (rows 8..16): register i <
+            // 8 holds row i of A then row i of C, register 8 + i row i of B
+            // then of D, each made by one load and one load-and-insert (the
+            // first round of the transpose, done by the load ports). Then
+            // the 8 × 8 transpose in both 256-bit halves at once, three
+            // rounds of 16 shuffles: register c < 8 ends as column c of A
+            // then of C, i.e. column c of the tile, register 8 + c as
+            // column 8 + c. (Against four 8-lane 8 × 8 tiles: 48 shuffles
+            // and 16 stores instead of 96 and 64.)
             unsafe {
-                for (r, c) in [(0, 0), (0, 8), (8, 0), (8, 8)] {
-                    avx2.transpose_tile(
-                        src.add(r * stride + c),
-                        stride,
-                        dst.add(c * dst_stride + r),
-                        dst_stride,
-                    );
+                let mut r = [_mm512_setzero_ps(); 16];
+                for (i, r) in r.iter_mut().enumerate() {
+                    let (row, column) = (i % 8, i / 8 * 8);
+                    let top = _mm256_loadu_ps(src.add(row * stride + column));
+                    let bottom = _mm256_loadu_ps(src.add((8 + row) * stride + column));
+                    *r = _mm512_castpd_ps(_mm512_insertf64x4::<1>(
+                        _mm512_castpd256_pd512(_mm256_castps_pd(top)),
+                        _mm256_castps_pd(bottom),
+                    ));
+                }
+                // Per 128-bit quarter of rows a, b (registers 2k, 2k + 1
+                // of a set of 8): (a0 b0 a1 b1), (a2 b2 a3 b3).
+                let mut t = [_mm512_setzero_ps(); 16];
+                for k in 0..8 {
+                    t[2 * k] = _mm512_unpacklo_ps(r[2 * k], r[2 * k + 1]);
+                    t[2 * k + 1] = _mm512_unpackhi_ps(r[2 * k], r[2 * k + 1]);
+                }
+                // u[4m + c], per quarter q: column 4q' + c (q' = q mod 2) of
+                // the 4 rows of register set m.
+                let mut u = [_mm512_setzero_ps(); 16];
+                for m in 0..4 {
+                    for h in 0..2 {
+                        let (a, b) = (t[4 * m + h], t[4 * m + 2 + h]);
+                        u[4 * m + 2 * h] = _mm512_shuffle_ps::<0x44>(a, b);
+                        u[4 * m + 2 * h + 1] = _mm512_shuffle_ps::<0xEE>(a, b);
+                    }
+                }
+                // Quarters (0, 2) of u[x] and u[x + 4] interleaved as (x.0,
+                // (x+4).0, x.2, (x+4).2), resp. quarters (1, 3): per 256-bit
+                // half, AVX's permute2f128 0x20 / 0x31.
+                let low =
+                    _mm512_setr_epi32(0, 1, 2, 3, 16, 17, 18, 19, 8, 9, 10, 11, 24, 25, 26, 27);
+                let high =
+                    _mm512_setr_epi32(4, 5, 6, 7, 20, 21, 22, 23, 12, 13, 14, 15, 28, 29, 30, 31);
+                for set in 0..2 {
+                    for c in 0..4 {
+                        let (a, b) = (u[8 * set + c], u[8 * set + 4 + c]);
+                        let lo = _mm512_permutex2var_ps(a, low, b);
+                        let hi = _mm512_permutex2var_ps(a, high, b);
+                        _mm512_storeu_ps(dst.add((8 * set + c) * dst_stride), lo);
+                        _mm512_storeu_ps(dst.add((8 * set + 4 + c) * dst_stride), hi);
+                    }
                 }
             }
         }

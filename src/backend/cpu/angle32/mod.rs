@@ -33,8 +33,8 @@
 //!   sums err by ~10⁻⁷ of the tilt itself, far below 0.01 µrad.
 //! - Short revolutions (whole `n` ≤ [`vertical::MAX_N`]) go in groups of
 //!   `LANES` consecutive revolutions, one per lane ([`vertical`]): the same
-//!   f32 terms summed vertically, two sets of ≤ 4 per lane added once and
-//!   flushed to f64 every 8 window starts (≤ 5 roundings of a lane's f32
+//!   f32 terms summed vertically, two sets of ≤ 8 per lane added once and
+//!   flushed to f64 every 16 window starts (≤ 9 roundings of a lane's f32
 //!   partial sum, against 12 above), the picks and predictor by the same
 //!   f64 arithmetic lane by lane. The revolutions around a group (partial,
 //!   remainders) and any span with a non-finite sample stay horizontal.
@@ -410,35 +410,20 @@ pub fn span<S: Simd>(
     while r < revs.len() {
         if grouped[r] {
             let g = &revs[r..r + l];
-            if compact {
-                vertical::group::<S, true>(
-                    s,
-                    k,
-                    table,
-                    &view,
-                    &mut columns,
-                    base,
-                    g,
-                    &mut weights,
-                    &mut rotation,
-                    twice_offset,
-                    out,
-                );
-            } else {
-                vertical::group::<S, false>(
-                    s,
-                    k,
-                    table,
-                    &view,
-                    &mut columns,
-                    base,
-                    g,
-                    &mut weights,
-                    &mut rotation,
-                    twice_offset,
-                    out,
-                );
-            }
+            vertical::group(
+                s,
+                k,
+                table,
+                &view,
+                &mut columns,
+                base,
+                g,
+                &mut weights,
+                &mut rotation,
+                twice_offset,
+                ahead.get(g[0].start - base..).unwrap_or(&[]),
+                out,
+            );
             r += l;
             continue;
         }

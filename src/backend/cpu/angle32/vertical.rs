@@ -17,57 +17,74 @@
 //!   ([`super::span`]), lane by lane in f64: the same numbers.
 //! - The sums take the same f32 terms `e·c, e·s, e², D1 + D2` as
 //!   [`super::reduce::accumulate`] and add them *vertically*: two
-//!   accumulator sets of at most 4 terms each per lane, added once and
+//!   accumulator sets of at most 8 terms each per lane, added once and
 //!   flushed to f64 every [`FLUSH`] window starts. A lane's f32 partial sum
-//!   thus rounds at most 5 times, against the horizontal path's 12
-//!   (8 + log₂ 16), so its error bound, 5·2⁻²⁴ of the sum of |terms|, is
-//!   below the one DESIGN §3's argument uses. The order differs from the
-//!   horizontal path's, so the sums agree with it to that bound, not
-//!   bitwise.
-//! - The solve's inputs ([`super::super::finish`]) and the push are per
-//!   revolution as before.
+//!   thus rounds at most 9 times (8 additions into a set, one of the two
+//!   sets), against the horizontal path's 12 (8 + log₂ 16), so its error
+//!   bound, 9·2⁻²⁴ of the sum of |terms|, is below the one DESIGN §3's
+//!   argument uses. The order differs from the horizontal path's, so the
+//!   sums agree with it to that bound, not bitwise.
+//! - The solve's inputs are [`super::super::finish`]'s arithmetic
+//!   ([`fitted_sums`]) lane by lane, with the group's shared length and
+//!   rotation looked up once; the push is per revolution as before.
 
+use super::exact::prefetch_l2;
 use super::reduce::View;
 use super::*;
-use crate::backend::cpu::finish;
+use crate::backend::cpu::fitted_sums;
+use crate::stats::RevStats;
 
 /// Revolutions of at most this many window starts take the vertical path
 /// (beyond it the horizontal path's per-revolution costs are amortised over
 /// the starts, and the transposed columns would leave L1).
 pub const MAX_N: usize = 256;
 
-/// Window starts summed in f32 (two sets of ≤ 4) before a flush to f64.
-const FLUSH: usize = 8;
+/// Window starts summed in f32 (two sets of ≤ 8) before a flush to f64:
+/// the horizontal path's 8 terms per lane and set (module docs). (Every 8,
+/// the flushes — 4 sums × 16 lanes read, widened, added and stored — were
+/// 5 % of the kernel at h = 25.)
+const FLUSH: usize = 16;
 
 /// Whether `revs` (exactly `LANES` of them) form a uniform group of `n`
 /// window starts each (module docs): all complete with every pick present,
 /// each the first shifted by `k·n` in its window starts and picks, with the
 /// same lead and pick fractions (bitwise, so the rotation and the pick
 /// weights are the first's).
+///
+/// Every member is compared, without an early exit (`&`, not `&&`): on a
+/// span's revolutions the test almost always holds, and the branch-free
+/// comparisons pipeline.
 #[inline(always)]
 pub fn is_uniform(revs: &[Revolution], n: usize) -> bool {
     let head = &revs[0];
     if !head.complete || head.end - head.start != n || head.picks.iter().any(Option::is_none) {
         return false;
     }
-    revs.iter().enumerate().skip(1).all(|(k, v)| {
-        v.complete
-            && v.start == head.start + k * n
-            && v.end == head.end + k * n
-            && v.lead.to_bits() == head.lead.to_bits()
-            && v.picks.iter().zip(&head.picks).all(|(p, h)| match (p, h) {
+    let mut uniform = true;
+    for (k, v) in revs.iter().enumerate().skip(1) {
+        let shift = k * n;
+        uniform &= v.complete
+            & (v.start == head.start + shift)
+            & (v.end == head.end + shift)
+            & (v.lead.to_bits() == head.lead.to_bits());
+        for (p, h) in v.picks.iter().zip(&head.picks) {
+            uniform &= match (p, h) {
                 (Some(p), Some(h)) => {
-                    p.sample == h.sample + k * n && p.frac.to_bits() == h.frac.to_bits()
+                    (p.sample == h.sample + shift) & (p.frac.to_bits() == h.frac.to_bits())
                 }
                 _ => false,
-            })
-    })
+            };
+        }
+    }
+    uniform
 }
 
 /// Marks in `grouped` the revolutions of `revs` that the vertical path
 /// takes (when `allowed`: the span's samples finite, `lanes` ≥ 8): from the
 /// first on, each run of `lanes` uniform revolutions of at most [`MAX_N`]
 /// (and at least `lanes`) window starts. Returns the number of groups.
+/// Inlined into the SIMD entry points, where the comparisons vectorise.
+#[inline(always)]
 pub fn mark_groups(
     revs: &[Revolution],
     allowed: bool,
@@ -158,9 +175,12 @@ fn transpose<S: Simd>(
 /// (offset 0 at channel sample `base`): pushes each revolution's
 /// [`RevStats`](crate::stats::RevStats), in order. The span's samples are
 /// finite (the caller's check). `twice_offset` is the compact form's `2R`.
+/// `ahead` (possibly empty) is what the next span reads from the group's
+/// first window start on: its lines are asked for as the sums go (the
+/// horizontal path's hint, [`super::span`]).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-pub(super) fn group<S: Simd, const COMPACT: bool>(
+pub(super) fn group<S: Simd>(
     s: S,
     k: &Angle32,
     table: &PhaseTable,
@@ -171,6 +191,57 @@ pub(super) fn group<S: Simd, const COMPACT: bool>(
     weights: &mut phase::PickWeights,
     rotation: &mut Rotation,
     twice_offset: f64,
+    ahead: &[f32],
+    out: &mut Sink<'_>,
+) {
+    if view.compact {
+        group_for::<S, true>(
+            s,
+            k,
+            table,
+            view,
+            columns,
+            base,
+            revs,
+            weights,
+            rotation,
+            twice_offset,
+            ahead,
+            out,
+        )
+    } else {
+        group_for::<S, false>(
+            s,
+            k,
+            table,
+            view,
+            columns,
+            base,
+            revs,
+            weights,
+            rotation,
+            twice_offset,
+            ahead,
+            out,
+        )
+    }
+}
+
+/// [`group`] for the form of `view` (`COMPACT`: no low parts).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn group_for<S: Simd, const COMPACT: bool>(
+    s: S,
+    k: &Angle32,
+    table: &PhaseTable,
+    view: &View<'_>,
+    columns: &mut Columns,
+    base: usize,
+    revs: &[Revolution],
+    weights: &mut phase::PickWeights,
+    rotation: &mut Rotation,
+    twice_offset: f64,
+    ahead: &[f32],
     out: &mut Sink<'_>,
 ) {
     let l = S::LANES;
@@ -274,6 +345,13 @@ pub(super) fn group<S: Simd, const COMPACT: bool>(
         let mut a = [s.splat(0.0); 4];
         let mut b = [s.splat(0.0); 4];
         while j + 2 <= end {
+            // The next span's samples at the group's place, one line per
+            // 16 values (the group's n·LANES values in its n starts).
+            for line in (0..2 * l).step_by(16) {
+                if let Some(v) = ahead.get(j * l + line) {
+                    prefetch_l2(v);
+                }
+            }
             term::<S, COMPACT>(s, &t, &mut a, j, cos[j], sin[j], (pa, pb));
             term::<S, COMPACT>(s, &t, &mut b, j + 1, cos[j + 1], sin[j + 1], (pa, pb));
             j += 2;
@@ -286,27 +364,36 @@ pub(super) fn group<S: Simd, const COMPACT: bool>(
             s.widen_add(s.add(a[m], b[m]), sum);
         }
     }
-    for (lane, rev) in revs.iter().enumerate() {
-        let k4 = [
-            sums[0][lane],
-            sums[1][lane],
-            sums[2][lane],
-            sums[3][lane] + twice_offset * n as f64,
-        ];
-        let mut st = finish(
-            table,
-            rev,
-            k4,
+    // The solve's inputs, lane by lane ([`fitted_sums`], as [`finish`]
+    // makes them): every lane has the group's length and rotation, so
+    // they are looked up once and the lanes' f64 arithmetic is one loop.
+    let sums32 = table.sums32(n);
+    let mut fitted = [[0.0f64; 16]; 3];
+    for lane in 0..l {
+        let (c, s, y2) = fitted_sums(
+            sums32,
+            (sd, cd),
+            [sums[0][lane], sums[1][lane], sums[2][lane]],
             k.scale,
-            rotation,
             [ab[0][lane], ab[1][lane]],
         );
-        st.picks = [
-            picks[0][lane],
-            picks[1][lane],
-            picks[2][lane],
-            picks[3][lane],
-        ];
+        (fitted[0][lane], fitted[1][lane], fitted[2][lane]) = (c, s, y2);
+    }
+    let rate = twice_offset * n as f64;
+    for (lane, rev) in revs.iter().enumerate() {
+        let st = RevStats {
+            sum_y_cos: fitted[0][lane],
+            sum_y_sin: fitted[1][lane],
+            sum_y2: fitted[2][lane],
+            picks: [
+                picks[0][lane],
+                picks[1][lane],
+                picks[2][lane],
+                picks[3][lane],
+            ],
+            rate_sum: k.scale * (sums[3][lane] + rate),
+            invalid: 0,
+        };
         out.push(rev, st);
     }
 }
