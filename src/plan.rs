@@ -753,8 +753,10 @@ impl Revolutions {
     /// after `t`: `partition_point(|v| v.start < t)`, by a binary search
     /// over the revolutions' bounds alone (no picks or footprint made).
     /// Cutting sample-major input into segments asks for it twice per
-    /// gyro and segment: through `partition_point` those searches made 3 %
-    /// of the kernel's time at 2 rotations/s.
+    /// gyro and segment (at 2 rotations/s a 1 GiB recording makes ~10⁶
+    /// probes): through `partition_point`, each probe a whole revolution
+    /// with its picks, `Geometry::revolution` was 3 % of that bench's
+    /// samples.
     pub fn first_starting_at(&self, t: usize) -> usize {
         let (mut lo, mut hi) = (0, self.len());
         while lo < hi {
