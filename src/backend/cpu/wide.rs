@@ -218,12 +218,19 @@ pub fn span(
         let (c, sn) = (&table.cos64()[..n], &table.sin64()[..n]);
         let mut acc = [[0.0f64; L]; 4];
         let body = n - n % L;
-        for j in (0..body).step_by(L) {
+        // Whole chunks of L (no bounds checks left in the loop, so that the
+        // lanes become one vector; the same additions in the same order).
+        for (((d1, d2), c), sn) in d1[..body]
+            .chunks_exact(L)
+            .zip(d2[..body].chunks_exact(L))
+            .zip(c[..body].chunks_exact(L))
+            .zip(sn[..body].chunks_exact(L))
+        {
             for l in 0..L {
-                let (a, bb) = (d1[j + l], d2[j + l]);
+                let (a, bb) = (d1[l], d2[l]);
                 let y = bb - a;
-                acc[0][l] += y * c[j + l];
-                acc[1][l] += y * sn[j + l];
+                acc[0][l] += y * c[l];
+                acc[1][l] += y * sn[l];
                 acc[2][l] += y * y;
                 acc[3][l] += a + bb;
             }
