@@ -537,19 +537,6 @@ fn next_span(
     (e, (lo, hi))
 }
 
-/// Asks for the cache line at `p` (a hint: it never faults).
-#[inline(always)]
-fn prefetch(p: *const f32) {
-    #[cfg(target_arch = "x86_64")]
-    // SAFETY: a prefetch never faults and changes nothing the program can
-    // observe; SSE is part of the x86-64 baseline.
-    unsafe {
-        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(p.cast::<i8>())
-    };
-    #[cfg(not(target_arch = "x86_64"))]
-    let _ = p;
-}
-
 /// Runs one task with the kernels of `s` (monomorphised per path in [`dispatch`]).
 #[inline(always)]
 fn run_task<S: Simd>(
@@ -644,7 +631,7 @@ fn run_task<S: Simd>(
                 // with a wait for memory.
                 for row in r0 + rows..(r0 + 2 * rows).min(n) {
                     if let Some(v) = src.get(row * stride) {
-                        prefetch(v);
+                        angle32::prefetch(v);
                     }
                 }
                 // Whole LANES × LANES tiles in registers, the edges one by one.

@@ -61,9 +61,10 @@ pub(super) fn prefetch_l2(p: *const f32) {
     let _ = p;
 }
 
-/// Asks for the cache line at `p` (a hint: `p` need not be valid).
+/// Asks for the cache line at `p` (a hint: `p` need not be valid). The
+/// one prefetch of the cpu kernels (also the sample-major transpose's).
 #[inline(always)]
-pub(super) fn prefetch(p: *const f32) {
+pub(crate) fn prefetch(p: *const f32) {
     #[cfg(target_arch = "x86_64")]
     // SAFETY: a prefetch never faults and changes nothing the program can
     // observe; SSE is part of the x86-64 baseline.

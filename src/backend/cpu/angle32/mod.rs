@@ -350,6 +350,7 @@ mod exact;
 mod reduce;
 pub mod vertical;
 
+pub(crate) use exact::prefetch;
 use exact::{all_finite, differences};
 use reduce::{View, revolution_sums};
 
