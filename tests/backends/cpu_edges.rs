@@ -6,7 +6,7 @@
 //! included. Tolerances: see `cpu_support`.
 
 use crate::harness::{Case, DTYPES, LAYOUTS, QUANTITIES, check};
-use spinoff::backend::cpu::{GROUP, SEGMENT_ROWS, SPAN_STARTS};
+use spinoff::backend::cpu::{GROUP, SPAN_STARTS, segment_rows};
 use spinoff::manifest::{Layout, Quantity};
 use spinoff::npy::Dtype;
 
@@ -67,7 +67,9 @@ fn span_segment_and_task_boundaries() {
     // Lengths that put a span, a sample-major segment or a rayon task
     // boundary at every position relative to a revolution.
     for n in [50usize, 64, 2000] {
-        for base in [SPAN_STARTS, 2 * SPAN_STARTS, SEGMENT_ROWS, 3 * SEGMENT_ROWS] {
+        // (The segments of revolutions of n samples are `segment_rows(n)` long.)
+        let segment = segment_rows(n);
+        for base in [SPAN_STARTS, 2 * SPAN_STARTS, segment, 3 * segment] {
             for delta in [0usize, 1, n / 2, n - 1] {
                 for layout in LAYOUTS {
                     let mut case = Case::new(100.0 / n as f64, base + delta + n + 1);

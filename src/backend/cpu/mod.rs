@@ -67,8 +67,26 @@ pub const SHORT_SPAN_REVS: usize = 128;
 pub const GROUP: usize = 16;
 /// Rows per block of the sample-major transpose.
 const TRANSPOSE_ROWS: usize = 128;
-/// Rows per sample-major segment (plus the halo).
+/// Rows per sample-major segment (plus the halo), at least.
 pub const SEGMENT_ROWS: usize = 8192;
+/// Rows per sample-major segment up to which long revolutions get 16 to a
+/// segment: a group's transposed segment then stays within ~4 MiB.
+const SEGMENT_CAP_ROWS: usize = 1 << 16;
+
+/// Rows per sample-major segment (plus the halo) for revolutions of up to
+/// `reach` samples: at least [`SEGMENT_ROWS`], 16 revolutions while that
+/// stays within `SEGMENT_CAP_ROWS`, and never fewer than 4. Every segment
+/// also transposes the footprint of its last revolution past its end (the
+/// halo, about 2 revolutions at the even lags), so 16 revolutions cost 1/8
+/// more rows than they hold, 4 revolutions 1/2. (f32 sample-major, 64 gyros
+/// at 0.05 rotations/s, h = 1000, loaded 2-vCPU machine: 16 revolutions
+/// took 0.51–0.54 kernel cpu-s where 4 took 0.57–0.63, four interleaved
+/// rounds; outputs byte-identical.)
+pub fn segment_rows(reach: usize) -> usize {
+    SEGMENT_ROWS
+        .max(4 * reach)
+        .max((16 * reach).min(SEGMENT_CAP_ROWS))
+}
 
 /// The CPU backend: rayon over gyros and revolution-aligned spans, SIMD inside.
 #[derive(Clone, Copy, Debug)]
@@ -408,7 +426,7 @@ fn tasks(jobs: &[Job<'_>]) -> Vec<Task> {
                 .map(|j| j.plan.samples_per_revolution().ceil() as usize)
                 .max()
                 .unwrap_or(0);
-            let rows = SEGMENT_ROWS.max(4 * reach);
+            let rows = segment_rows(reach);
             let mut segments = Vec::new();
             let mut t0 = 0;
             while t0 < len {
