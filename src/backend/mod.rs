@@ -20,7 +20,7 @@ use crate::stats::RevStats;
 pub use cpu::CpuBackend;
 pub use gpu::{AdapterSummary, GpuBackend};
 pub use reference::ReferenceBackend;
-pub use sink::{StatsSink, StatsWriter};
+pub use sink::{Digest, StatsSink, StatsWriter};
 
 /// What runs, for summaries and logs.
 #[derive(Clone, Debug, PartialEq, Serialize)]

@@ -176,23 +176,7 @@ impl<T: Copy + Send, M: MakeRow<T>> Table<T, M> {
 
 impl<T: Copy + Send, M: MakeRow<T>> StatsSink for Table<T, M> {
     fn writers(&mut self, parts: &[(usize, usize)]) -> Result<Vec<Box<dyn StatsWriter + '_>>> {
-        // Check the parts first: consecutive, covering, per gyro.
-        let mut taken = vec![0usize; self.lens.len()];
-        for &(g, n) in parts {
-            let Some(t) = taken.get_mut(g) else {
-                return Err(Error::Backend(format!(
-                    "a part names gyro {g} of {}",
-                    self.lens.len()
-                )));
-            };
-            *t += n;
-        }
-        if taken != self.lens {
-            return Err(Error::Backend(format!(
-                "the parts cover {taken:?} revolutions per gyro, the plans have {:?}",
-                self.lens
-            )));
-        }
+        check_parts(parts, &self.lens)?;
         // Once only: a second set of writers would count slots twice.
         if std::mem::replace(&mut self.handed_out, true) {
             return Err(Error::Backend("a table hands out its writers once".into()));
@@ -220,6 +204,121 @@ impl<T: Copy + Send, M: MakeRow<T>> StatsSink for Table<T, M> {
                 }) as Box<dyn StatsWriter + '_>
             })
             .collect())
+    }
+}
+
+/// That `parts` (`(gyro, revolutions)`) cover each gyro's `lens[g]`
+/// revolutions exactly, and name no other gyro.
+fn check_parts(parts: &[(usize, usize)], lens: &[usize]) -> Result<()> {
+    let mut taken = vec![0usize; lens.len()];
+    for &(g, n) in parts {
+        let Some(t) = taken.get_mut(g) else {
+            return Err(Error::Backend(format!(
+                "a part names gyro {g} of {}",
+                lens.len()
+            )));
+        };
+        *t += n;
+    }
+    if taken != lens {
+        return Err(Error::Backend(format!(
+            "the parts cover {taken:?} revolutions per gyro, the plans have {lens:?}"
+        )));
+    }
+    Ok(())
+}
+
+/// Keeps no statistics: folds each revolution's into an order-independent
+/// digest (a wrapping sum of the bits of every field) and counts them. The
+/// sink of a benchmark that times the statistics themselves, as a caller
+/// that streams them pays for them: with no table, no fresh memory is
+/// touched (at 2 rotations/s a kept table of 5 M statistics spent ~15 % of
+/// the kernel's time in page faults).
+pub struct Digest {
+    lens: Vec<usize>,
+    folded: AtomicUsize,
+    digest: std::sync::atomic::AtomicU64,
+}
+
+impl Digest {
+    /// For every revolution of `plans`.
+    pub fn new(plans: &[Plan]) -> Digest {
+        Digest {
+            lens: plans.iter().map(|p| p.revolutions().len()).collect(),
+            folded: AtomicUsize::new(0),
+            digest: std::sync::atomic::AtomicU64::new(0),
+        }
+    }
+
+    /// The digest of what was streamed; an error unless every revolution
+    /// of the plans was, once.
+    pub fn finish(self) -> Result<u64> {
+        let (folded, all) = (self.folded.into_inner(), self.lens.iter().sum::<usize>());
+        if folded != all {
+            return Err(Error::Backend(format!(
+                "{folded} revolutions' statistics streamed, the plans have {all}"
+            )));
+        }
+        Ok(self.digest.into_inner())
+    }
+
+    /// The digest of one revolution's statistics (what [`Digest`] adds up).
+    pub fn of(stats: &RevStats) -> u64 {
+        let f = |x: f64| x.to_bits();
+        [
+            f(stats.sum_y_cos),
+            f(stats.sum_y_sin),
+            f(stats.sum_y2),
+            f(stats.picks[0]),
+            f(stats.picks[1]),
+            f(stats.picks[2]),
+            f(stats.picks[3]),
+            f(stats.rate_sum),
+            stats.invalid,
+        ]
+        .iter()
+        .fold(0u64, |a, &b| a.rotate_left(7) ^ b)
+    }
+}
+
+impl StatsSink for Digest {
+    fn writers(&mut self, parts: &[(usize, usize)]) -> Result<Vec<Box<dyn StatsWriter + '_>>> {
+        check_parts(parts, &self.lens)?;
+        Ok(parts
+            .iter()
+            .map(|&(_, n)| {
+                Box::new(DigestWriter {
+                    room: n,
+                    folded: 0,
+                    digest: 0,
+                    sink: self,
+                }) as Box<dyn StatsWriter + '_>
+            })
+            .collect())
+    }
+}
+
+/// One part's writer of a [`Digest`].
+struct DigestWriter<'a> {
+    room: usize,
+    folded: usize,
+    digest: u64,
+    sink: &'a Digest,
+}
+
+impl StatsWriter for DigestWriter<'_> {
+    #[inline]
+    fn push(&mut self, _: &Revolution, stats: &RevStats) {
+        assert!(self.folded < self.room, "a push past the part's end");
+        self.folded += 1;
+        self.digest = self.digest.wrapping_add(Digest::of(stats));
+    }
+}
+
+impl Drop for DigestWriter<'_> {
+    fn drop(&mut self) {
+        self.sink.folded.fetch_add(self.folded, Ordering::Relaxed);
+        self.sink.digest.fetch_add(self.digest, Ordering::Relaxed);
     }
 }
 
@@ -326,6 +425,86 @@ mod tests {
         let mut w = t.writers(&[(0, a), (1, b)]).unwrap();
         let rev = plans[1].revolutions().get(0);
         for _ in 0..=b {
+            w[1].push(&rev, &RevStats::default());
+        }
+    }
+
+    /// Distinct statistics for revolution `i` of gyro `g`.
+    fn stats(g: usize, i: usize) -> RevStats {
+        RevStats {
+            sum_y_cos: g as f64 + 0.5 * i as f64,
+            rate_sum: -(i as f64),
+            picks: [i as f64, f64::NAN, 1.0, 2.0],
+            invalid: (i % 3) as u64,
+            ..RevStats::default()
+        }
+    }
+
+    /// The digest of pushing every revolution of `plans` through `parts`.
+    fn digest_through(plans: &[Plan], parts: &[(usize, usize)]) -> Result<u64> {
+        let mut d = Digest::new(plans);
+        {
+            let mut writers = d.writers(parts)?;
+            let mut next = vec![0usize; plans.len()];
+            for (w, &(g, n)) in writers.iter_mut().zip(parts) {
+                for _ in 0..n {
+                    let rev = plans[g].revolutions().get(next[g]);
+                    w.push(&rev, &stats(g, next[g]));
+                    next[g] += 1;
+                }
+            }
+        }
+        d.finish()
+    }
+
+    #[test]
+    fn a_digest_folds_every_revolution_once_whatever_the_parts() {
+        let plans = plans();
+        let (a, b) = (plans[0].revolutions().len(), plans[1].revolutions().len());
+        let expected = (0..a)
+            .map(|i| Digest::of(&stats(0, i)))
+            .chain((0..b).map(|i| Digest::of(&stats(1, i))))
+            .fold(0u64, u64::wrapping_add);
+        assert_eq!(digest_through(&plans, &[(0, a), (1, b)]).unwrap(), expected);
+        assert_eq!(
+            digest_through(&plans, &[(1, 2), (0, 5), (1, b - 2), (0, a - 5)]).unwrap(),
+            expected
+        );
+        // A field changed changes the digest.
+        let mut other = stats(0, 0);
+        other.sum_y2 = 1.0;
+        assert_ne!(Digest::of(&other), Digest::of(&stats(0, 0)));
+        // Parts that do not cover the plans are refused, as a table's.
+        assert!(digest_through(&plans, &[(0, a), (1, b - 1)]).is_err());
+        // Writers that stop early leave a count that does not add up.
+        let mut d = Digest::new(&plans);
+        {
+            let mut w = d.writers(&[(0, a), (1, b)]).unwrap();
+            w[0].push(&plans[0].revolutions().get(0), &stats(0, 0));
+        }
+        let err = d.finish().unwrap_err().to_string();
+        assert!(
+            err.contains(&format!(
+                "1 revolutions' statistics streamed, the plans have {}",
+                a + b
+            )),
+            "{err}"
+        );
+    }
+
+    #[test]
+    #[should_panic(expected = "past the part's end")]
+    fn a_digest_push_past_the_part_panics() {
+        let plans = plans();
+        let mut d = Digest::new(&plans);
+        let mut w = d
+            .writers(&[
+                (0, plans[0].revolutions().len()),
+                (1, plans[1].revolutions().len()),
+            ])
+            .unwrap();
+        let rev = plans[1].revolutions().get(0);
+        for _ in 0..=plans[1].revolutions().len() {
             w[1].push(&rev, &RevStats::default());
         }
     }

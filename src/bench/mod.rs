@@ -3,7 +3,8 @@
 //!
 //! It makes (or takes) a recording, then per run: a plain rayon parallel sum
 //! over the mapped input (the floor: reading it once), and each backend's
-//! statistics over every gyro. Optionally the end-to-end `spinoff process`
+//! statistics over every gyro, streamed into a sink that keeps none
+//! ([`crate::backend::Digest`]). Optionally the end-to-end `spinoff process`
 //! (start, mmap, kernel, solve, outputs without the CSV and plot) and, with
 //! `--vs-numpy`, `process` with its default outputs and the two numpy peers
 //! on the same file: `benches/numpy_peer.py` (careful, f64, every product)
@@ -162,14 +163,16 @@ pub fn run_bench(opts: &BenchOptions) -> Result<BenchReport> {
             if run >= *n {
                 continue;
             }
+            // The statistics streamed into a sink that keeps none (what a
+            // streaming caller pays: no table of them in fresh memory).
+            let mut digest = crate::backend::Digest::new(&plans);
             let c = process_cpu_seconds();
             let t = Instant::now();
-            let stats = b
-                .backend()
-                .all_revolution_stats(&channels, &plans, &Progress::hidden())?;
+            b.backend()
+                .stream(&channels, &plans, &mut digest, &Progress::hidden())?;
             times[k].push(t.elapsed().as_secs_f64());
             cpu_times[k].push(process_cpu_seconds() - c);
-            std::hint::black_box(stats);
+            std::hint::black_box(digest.finish()?);
         }
     }
     let read_bw = Spread::of(&read);

@@ -5,10 +5,12 @@
 //! and quantity — on every SIMD path this CPU runs, the portable fallback
 //! included. Tolerances: see `cpu_support`.
 
-use crate::harness::{Case, DTYPES, LAYOUTS, QUANTITIES, check};
+use crate::harness::{Buffer, Case, DTYPES, LAYOUTS, QUANTITIES, channels, check};
 use spinoff::backend::cpu::{GROUP, SPAN_STARTS, segment_rows};
+use spinoff::backend::{Backend, CpuBackend, Digest, ReferenceBackend};
 use spinoff::manifest::{Layout, Quantity};
 use spinoff::npy::Dtype;
+use spinoff::progress::Progress;
 
 /// Samples for `revs` whole revolutions of `n` samples plus the stencil (2h + 3).
 fn len_for(n: f64, revs: usize) -> usize {
@@ -133,5 +135,47 @@ fn sample_major_groups_of_every_width() {
         check(&case);
         case.dtype = Dtype::F64;
         check(&case);
+    }
+}
+
+#[test]
+fn the_benchmarks_digest_sink_sees_the_kept_statistics() {
+    // `spinoff bench` times each backend streaming into a `Digest` (no
+    // table kept): it must be the same statistics, every revolution once,
+    // as the kept ones the agreement tests compare, on every layout and at
+    // short and long revolutions (the vertical and horizontal paths).
+    for n in [50.0f64, 2000.0] {
+        for layout in LAYOUTS {
+            let mut case = Case::new(100.0 / n, (7.5 * n) as usize + 3);
+            case.layout = layout;
+            case.gyros = vec![(100.0 / n, 3.0), (-100.0 / n, 200.0)];
+            let buffer = Buffer::build(&case);
+            let (channels, plans) = channels(&case, &buffer);
+            let backends: [&dyn Backend; 2] = [&ReferenceBackend::new(), &CpuBackend::new()];
+            for backend in backends {
+                let kept = backend
+                    .all_revolution_stats(&channels, &plans, &Progress::hidden())
+                    .unwrap();
+                let expected = kept
+                    .iter()
+                    .flatten()
+                    .map(Digest::of)
+                    .fold(0u64, u64::wrapping_add);
+                assert!(
+                    kept.iter().flatten().count() > 10,
+                    "{case:?}: too few revolutions"
+                );
+                let mut digest = Digest::new(&plans);
+                backend
+                    .stream(&channels, &plans, &mut digest, &Progress::hidden())
+                    .unwrap();
+                assert_eq!(
+                    digest.finish().unwrap(),
+                    expected,
+                    "{}: {case:?}",
+                    backend.name()
+                );
+            }
+        }
     }
 }
