@@ -362,6 +362,21 @@ impl Plan {
         &self.revolutions
     }
 
+    /// The same plan over only the revolutions at `positions` of this one:
+    /// each is exactly the revolution it was (same window starts, picks and
+    /// footprint in the same channel), so a backend streaming a window
+    /// computes the same statistics for it; only which revolutions there
+    /// are changes (`revolutions().offset()` says where the window starts).
+    /// `process` runs long recordings window by window this way
+    /// ([`crate::output::stream`]). Panics when `positions` is not within
+    /// `0..revolutions().len()`.
+    pub fn window(&self, positions: std::ops::Range<usize>) -> Plan {
+        Plan {
+            revolutions: self.revolutions.window(positions),
+            ..self.clone()
+        }
+    }
+
     /// The signed turntable rate ωr, rad/s.
     pub fn omega_r(&self) -> f64 {
         TAU * self.rotation_hz
@@ -579,6 +594,11 @@ pub struct Revolutions {
     regular: usize,
     /// How many of them are complete (all but possibly the last).
     complete: usize,
+    /// The first position of the whole plan's that this one's position 0
+    /// is ([`Plan::window`]; 0 for a whole plan).
+    base: usize,
+    /// Positions in this view (`leading + regular` for a whole plan).
+    len: usize,
 }
 
 impl Revolutions {
@@ -589,6 +609,8 @@ impl Revolutions {
                 leading: false,
                 regular: 0,
                 complete: 0,
+                base: 0,
+                len: 0,
             };
         };
         let leading = Geometry::ceil(geometry.p0) > 0;
@@ -606,17 +628,40 @@ impl Revolutions {
         let complete = k as usize;
         // The first incomplete one is kept when it has a window start.
         let trailing = geometry.bounds(k).0 <= last;
+        let regular = complete + usize::from(trailing);
         Revolutions {
             geometry,
             leading,
-            regular: complete + usize::from(trailing),
+            regular,
             complete,
+            base: 0,
+            len: usize::from(leading) + regular,
         }
+    }
+
+    /// The revolutions at `positions` of these (see [`Plan::window`]).
+    fn window(&self, positions: std::ops::Range<usize>) -> Revolutions {
+        assert!(
+            positions.start <= positions.end && positions.end <= self.len,
+            "window {positions:?} of {} revolutions",
+            self.len
+        );
+        Revolutions {
+            base: self.base + positions.start,
+            len: positions.end - positions.start,
+            ..self.clone()
+        }
+    }
+
+    /// The whole plan's position of this view's position 0 (0 for a whole
+    /// plan; [`Plan::window`]).
+    pub fn offset(&self) -> usize {
+        self.base
     }
 
     /// Number of revolutions (partial ones included).
     pub fn len(&self) -> usize {
-        usize::from(self.leading) + self.regular
+        self.len
     }
 
     /// Whether there are none (a channel shorter than one stencil).
@@ -636,7 +681,13 @@ impl Revolutions {
 
     /// Number of complete revolutions.
     pub fn complete(&self) -> usize {
-        self.complete
+        // The complete ones are the whole plan's positions
+        // `leading .. leading + complete`; a view holds some of them.
+        let first = usize::from(self.leading);
+        let (lo, hi) = (self.base, self.base + self.len);
+        (first + self.complete)
+            .min(hi)
+            .saturating_sub(first.max(lo))
     }
 
     /// The revolution after `rev` (a revolution of this plan), when it can
@@ -735,7 +786,7 @@ impl Revolutions {
             "revolution {i} of a plan with {} revolutions",
             self.len()
         );
-        i as i64 - i64::from(self.leading)
+        (i + self.base) as i64 - i64::from(self.leading)
     }
 
     /// The revolutions at positions `range`, in order.

@@ -573,7 +573,7 @@ fn gyro_summary(
 
 /// `summary.json`'s `input_identity`: the manifest's bytes and its input
 /// files (data, and timestamps and the phase channel when named) hashed by [`identity::fnv1a64`].
-fn input_identity(recording: &Recording) -> Result<String> {
+pub(crate) fn input_identity(recording: &Recording) -> Result<String> {
     let text = std::fs::read(&recording.manifest_path)
         .map_err(|e| Error::io(&recording.manifest_path, e))?;
     let phase = recording.timing.phase.as_ref().map(|p| p.data.as_path());

@@ -540,10 +540,9 @@ pub fn pair_rows(
     let (fplan, frows) = forward;
     let (rplan, rrows) = reverse;
     let n = fplan.samples_per_revolution();
-    let shift = ((fplan.first_phase_zero() - rplan.first_phase_zero()) / n).round() as i64;
+    let shift = pair_shift(fplan, rplan);
     let w = fplan.omega_r().abs();
     let first_reverse = rrows.first().map_or(0, |r| r.revolution);
-    let half_quadrature = |a: f64, b: f64| 0.5 * (a * a + b * b).sqrt();
     let mut rows: Vec<PairRow> = frows
         .iter()
         .filter(|f| f.revolution >= 0 && f.complete)
@@ -553,48 +552,7 @@ pub fn pair_rows(
             // first one's number on: the match is found by position.
             let at = usize::try_from(k - first_reverse).ok()?;
             let b = rrows.get(at).filter(|r| r.revolution == k && r.complete)?;
-            let valid = f.valid && b.valid;
-            let (cf, sf) = (
-                f.tilt_z_uncorrected_urad / URAD,
-                f.tilt_x_uncorrected_urad / URAD,
-            );
-            let (cb, sb) = (
-                b.tilt_z_uncorrected_urad / URAD,
-                b.tilt_x_uncorrected_urad / URAD,
-            );
-            let wx = w * (cb - cf) / 2.0;
-            let wz = w * (sf - sb) / 2.0;
-            let lat = earth::latitude_deg(wz);
-            let [az, az_alt] = earth::azimuth_candidates_deg(wx, lat);
-            // σ of C and S (rad) from the single gyros' columns.
-            let (sc, ss) = (
-                half_quadrature(f.tilt_z_sigma_urad, b.tilt_z_sigma_urad) / URAD,
-                half_quadrature(f.tilt_x_sigma_urad, b.tilt_x_sigma_urad) / URAD,
-            );
-            Some(PairRow {
-                pair,
-                revolution: f.revolution,
-                time_s: 0.5 * (f.mid_s + b.mid_s),
-                frame_rate_x_deg_h: (wx - earth_x) * RAD_S_TO_DEG_H,
-                frame_rate_z_deg_h: (wz - earth_z) * RAD_S_TO_DEG_H,
-                frame_rate_x_sigma_deg_h: w * sc * RAD_S_TO_DEG_H,
-                frame_rate_z_sigma_deg_h: w * ss * RAD_S_TO_DEG_H,
-                attitude_x_urad: f64::NAN,
-                attitude_z_urad: f64::NAN,
-                attitude_x_sigma_urad: f64::NAN,
-                attitude_z_sigma_urad: f64::NAN,
-                tilt_z_urad: (cf + cb) / 2.0 * URAD,
-                tilt_x_urad: (sf + sb) / 2.0 * URAD,
-                tilt_z_sigma_urad: sc * URAD,
-                tilt_x_sigma_urad: ss * URAD,
-                omega_x_deg_h: wx * RAD_S_TO_DEG_H,
-                omega_z_deg_h: wz * RAD_S_TO_DEG_H,
-                latitude_deg: lat,
-                azimuth_deg: az,
-                azimuth_alt_deg: az_alt,
-                valid,
-                attitude_bridged: false,
-            })
+            Some(pair_row(pair, f, b, w, (earth_x, earth_z)))
         })
         .collect();
     uncertainty::integrate_attitude(
@@ -603,6 +561,70 @@ pub fn pair_rows(
         uncertainty::neighbour_correlation(n),
     );
     rows
+}
+
+/// The revolution shift of a pair: reverse revolution `k + shift` is
+/// matched with forward revolution `k` (their phase-0 instants nearest).
+pub(crate) fn pair_shift(fplan: &Plan, rplan: &Plan) -> i64 {
+    let n = fplan.samples_per_revolution();
+    ((fplan.first_phase_zero() - rplan.first_phase_zero()) / n).round() as i64
+}
+
+/// The pair row of forward row `f` and its matched reverse row `b`
+/// ([`pair_rows`]); `w` is |ωr|, `earth` the Earth rate (x, z) removed from
+/// the frame rate columns (zeros without a site). The attitude columns are
+/// left NaN for the integration.
+pub(crate) fn pair_row(
+    pair: u32,
+    f: &RevolutionRow,
+    b: &RevolutionRow,
+    w: f64,
+    earth: (f64, f64),
+) -> PairRow {
+    let (earth_x, earth_z) = earth;
+    let half_quadrature = |a: f64, b: f64| 0.5 * (a * a + b * b).sqrt();
+    let valid = f.valid && b.valid;
+    let (cf, sf) = (
+        f.tilt_z_uncorrected_urad / URAD,
+        f.tilt_x_uncorrected_urad / URAD,
+    );
+    let (cb, sb) = (
+        b.tilt_z_uncorrected_urad / URAD,
+        b.tilt_x_uncorrected_urad / URAD,
+    );
+    let wx = w * (cb - cf) / 2.0;
+    let wz = w * (sf - sb) / 2.0;
+    let lat = earth::latitude_deg(wz);
+    let [az, az_alt] = earth::azimuth_candidates_deg(wx, lat);
+    // σ of C and S (rad) from the single gyros' columns.
+    let (sc, ss) = (
+        half_quadrature(f.tilt_z_sigma_urad, b.tilt_z_sigma_urad) / URAD,
+        half_quadrature(f.tilt_x_sigma_urad, b.tilt_x_sigma_urad) / URAD,
+    );
+    PairRow {
+        pair,
+        revolution: f.revolution,
+        time_s: 0.5 * (f.mid_s + b.mid_s),
+        frame_rate_x_deg_h: (wx - earth_x) * RAD_S_TO_DEG_H,
+        frame_rate_z_deg_h: (wz - earth_z) * RAD_S_TO_DEG_H,
+        frame_rate_x_sigma_deg_h: w * sc * RAD_S_TO_DEG_H,
+        frame_rate_z_sigma_deg_h: w * ss * RAD_S_TO_DEG_H,
+        attitude_x_urad: f64::NAN,
+        attitude_z_urad: f64::NAN,
+        attitude_x_sigma_urad: f64::NAN,
+        attitude_z_sigma_urad: f64::NAN,
+        tilt_z_urad: (cf + cb) / 2.0 * URAD,
+        tilt_x_urad: (sf + sb) / 2.0 * URAD,
+        tilt_z_sigma_urad: sc * URAD,
+        tilt_x_sigma_urad: ss * URAD,
+        omega_x_deg_h: wx * RAD_S_TO_DEG_H,
+        omega_z_deg_h: wz * RAD_S_TO_DEG_H,
+        latitude_deg: lat,
+        azimuth_deg: az,
+        azimuth_alt_deg: az_alt,
+        valid,
+        attitude_bridged: false,
+    }
 }
 
 /// Mean, standard deviation, count and the standard error of the mean.
@@ -686,22 +708,32 @@ impl<const N: usize> ColumnGather<N> {
     pub fn finish(&self) -> [Stat; N] {
         std::array::from_fn(|i| {
             let v = &self.values[i];
-            let count = v.len();
-            let mean = self.sum[i] / count as f64;
-            // Σ (x − mean)² in order, for the standard deviation and the SEM.
-            let mut sem = uncertainty::Sem::new(count, mean);
-            sem.push_all(v);
-            let dev = sem.sum_sq_dev();
-            Stat {
-                mean: if count == 0 { f64::NAN } else { mean },
-                std: if count > 1 {
-                    (dev / (count - 1) as f64).sqrt()
-                } else {
-                    f64::NAN
-                },
-                count,
-                sem: sem.finish(),
-            }
+            stat_of(self.sum[i], v.len(), |sem| sem.push_all(v))
         })
+    }
+}
+
+/// The [`Stat`] of `count` finite values whose sum (in order) is `sum`:
+/// `second_pass` pushes the values, in order, into the [`uncertainty::Sem`]
+/// it is given (at once or in pieces: the same operations either way).
+pub(crate) fn stat_of(
+    sum: f64,
+    count: usize,
+    second_pass: impl FnOnce(&mut uncertainty::Sem),
+) -> Stat {
+    let mean = sum / count as f64;
+    // Σ (x − mean)² in order, for the standard deviation and the SEM.
+    let mut sem = uncertainty::Sem::new(count, mean);
+    second_pass(&mut sem);
+    let dev = sem.sum_sq_dev();
+    Stat {
+        mean: if count == 0 { f64::NAN } else { mean },
+        std: if count > 1 {
+            (dev / (count - 1) as f64).sqrt()
+        } else {
+            f64::NAN
+        },
+        count,
+        sem: sem.finish(),
     }
 }

@@ -83,6 +83,9 @@ use crate::earth::RAD_S_TO_DEG_H;
 use crate::plan::{Plan, Revolution};
 use crate::solve::RevolutionRow;
 
+mod stream;
+pub use stream::{AttitudeStream, GyroStream};
+
 /// Revolutions on either side whose residuals are pooled with a revolution's own.
 pub const POOL: usize = 8;
 

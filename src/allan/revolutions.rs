@@ -80,38 +80,71 @@ fn longest_runs<T, R, const N: usize>(
 where
     T: std::borrow::Borrow<R>,
 {
-    let mut out = Runs {
-        values: std::array::from_fn(|_| Vec::with_capacity(rows.len())),
-        best: std::array::from_fn(|_| 0..0),
-    };
-    // Where each series' current run starts among its finite values.
-    let mut start = [0usize; N];
-    let mut prev: Option<(i64, [bool; N])> = None;
+    let mut kept: [Vec<f64>; N] = std::array::from_fn(|_| Vec::with_capacity(rows.len()));
+    let mut runs = RunTracker::new();
     for r in rows {
         let r = r.borrow();
         if !keep(r) {
             continue;
         }
-        let (k, v) = (revolution(r), values(r));
+        let v = values(r);
+        runs.push(revolution(r), v);
+        for c in 0..N {
+            if v[c].is_finite() {
+                kept[c].push(v[c]);
+            }
+        }
+    }
+    Runs {
+        values: kept,
+        best: runs.best,
+    }
+}
+
+/// [`longest_runs`]' bookkeeping without the values: fed a series' kept
+/// rows in order, it finds each of `N` series' longest run as a range of
+/// the indices of that series' finite values (so that the values can be
+/// kept elsewhere: `process` spills them to disk on a long recording).
+#[derive(Clone, Debug)]
+pub(crate) struct RunTracker<const N: usize> {
+    /// Finite values of each series so far.
+    kept: [usize; N],
+    /// Where each series' current run starts among its finite values.
+    start: [usize; N],
+    prev: Option<(i64, [bool; N])>,
+    /// Each series' longest run so far (the first of the longest).
+    pub best: [std::ops::Range<usize>; N],
+}
+
+impl<const N: usize> RunTracker<N> {
+    pub(crate) fn new() -> RunTracker<N> {
+        RunTracker {
+            kept: [0; N],
+            start: [0; N],
+            prev: None,
+            best: std::array::from_fn(|_| 0..0),
+        }
+    }
+
+    /// The next kept row: revolution `k`, the series' values `v`.
+    pub(crate) fn push(&mut self, k: i64, v: [f64; N]) {
         let mut finite = [false; N];
         for c in 0..N {
             if !v[c].is_finite() {
                 continue;
             }
             finite[c] = true;
-            let continues = prev.is_some_and(|(pk, pf)| k == pk + 1 && pf[c]);
-            let kept = &mut out.values[c];
+            let continues = self.prev.is_some_and(|(pk, pf)| k == pk + 1 && pf[c]);
             if !continues {
-                start[c] = kept.len();
+                self.start[c] = self.kept[c];
             }
-            kept.push(v[c]);
-            if kept.len() - start[c] > out.best[c].len() {
-                out.best[c] = start[c]..kept.len();
+            self.kept[c] += 1;
+            if self.kept[c] - self.start[c] > self.best[c].len() {
+                self.best[c] = self.start[c]..self.kept[c];
             }
         }
-        prev = Some((k, finite));
+        self.prev = Some((k, finite));
     }
-    out
 }
 
 /// Each gyro's rows, in order: `rows` itself cut at the gyro boundaries
@@ -154,25 +187,8 @@ pub(crate) fn csv_with(results: &Results, ranges: Option<&[std::ops::Range<usize
     let ranges = ranges
         .filter(|r| r.len() >= gyros)
         .map(|r| r[..gyros].to_vec());
-    // (source, name, series, its length, its curve): each series' curve is
-    // computed where the series is cut out, so no series outlives its curve.
-    type Job = (&'static str, String, &'static str, usize, Option<Curve>);
-    let job = |source, name: &String, label, t0: f64, y: &[f64]| -> Job {
-        (source, name.clone(), label, y.len(), of_series(y, t0).ok())
-    };
-    const GYRO_SERIES: [&str; 5] = [
-        "rate_offset_deg_h",
-        "tilt_z_urad",
-        "tilt_x_urad",
-        "frame_rate_x_deg_h",
-        "frame_rate_z_deg_h",
-    ];
-    const PAIR_SERIES: [&str; 4] = [
-        "omega_x_deg_h",
-        "omega_z_deg_h",
-        "tilt_z_urad",
-        "tilt_x_urad",
-    ];
+    let job =
+        |source, name: &String, label, t0: f64, y: &[f64]| series_job(source, name, label, t0, y);
     // Each gyro's series in one pass over its rows, the gyros in parallel
     // (one pass over the whole table per gyro, or one list per series, was
     // most of a 64-gyro run's time).
@@ -253,8 +269,51 @@ pub(crate) fn csv_with(results: &Results, ranges: Option<&[std::ops::Range<usize
         })
         .collect();
     jobs.extend(pair_jobs.into_iter().flatten());
+    csv_of_jobs(&jobs)
+}
+
+/// One series' line group of `allan.csv`: (source, name, series, its
+/// length, its curve). Each series' curve is computed where the series is
+/// cut out, so no series outlives its curve.
+pub(crate) type Job = (&'static str, String, &'static str, usize, Option<Curve>);
+
+/// The gyro series, in the order of their values ([`csv_with`]).
+pub(crate) const GYRO_SERIES: [&str; 5] = [
+    "rate_offset_deg_h",
+    "tilt_z_urad",
+    "tilt_x_urad",
+    "frame_rate_x_deg_h",
+    "frame_rate_z_deg_h",
+];
+/// The pair series, in the order of their values.
+pub(crate) const PAIR_SERIES: [&str; 4] = [
+    "omega_x_deg_h",
+    "omega_z_deg_h",
+    "tilt_z_urad",
+    "tilt_x_urad",
+];
+
+/// The [`Job`] of one series `y` (its longest run) with τ0 = `t0`.
+pub(crate) fn series_job(
+    source: &'static str,
+    name: &str,
+    label: &'static str,
+    t0: f64,
+    y: &[f64],
+) -> Job {
+    (
+        source,
+        name.to_string(),
+        label,
+        y.len(),
+        of_series(y, t0).ok(),
+    )
+}
+
+/// The text of `allan.csv` from its series' jobs, in order.
+pub(crate) fn csv_of_jobs(jobs: &[Job]) -> String {
     let mut out = String::from(HEADER);
-    for (source, name, label, len, c) in &jobs {
+    for (source, name, label, len, c) in jobs {
         let Some(c) = c else { continue };
         let name = if name.contains([',', '"', '\n']) {
             format!("\"{}\"", name.replace('"', "\"\""))

@@ -4,8 +4,9 @@ use std::path::Path;
 
 use spinoff::Result;
 use spinoff::backend::{BackendKind, Engine};
-use spinoff::output::{OutputOptions, write_results};
-use spinoff::process::{Results, process};
+use spinoff::output::OutputOptions;
+use spinoff::output::stream::process_to;
+use spinoff::process::Summary;
 use spinoff::progress::Progress;
 use spinoff::recording::Recording;
 
@@ -16,7 +17,7 @@ pub fn run(
     backend: BackendKind,
     opts: &OutputOptions,
     quiet: bool,
-) -> Result<Results> {
+) -> Result<Summary> {
     let rec = Recording::open(manifest)?;
     let (engine, why) = Engine::select(backend)?;
     if !quiet {
@@ -24,14 +25,15 @@ pub fn run(
     }
     let total: u64 = rec.npy.data_bytes().len() as u64;
     let progress = Progress::bytes(total, "processing", quiet);
-    let results = process(&rec, &engine, &why, &progress)?;
-    let written = write_results(&results, out, opts)?;
+    // Window by window on a long recording: memory bounded by a window of
+    // rows, not the recording (`output::stream`).
+    let (summary, written) = process_to(&rec, &engine, &why, &progress, out, opts)?;
     if !quiet {
-        print_table(&results);
+        print_table(&summary);
         for note in &written.notes {
             println!("spinoff: {note}");
         }
-        let s = &results.summary;
+        let s = &summary;
         println!(
             "{} backend: {:.1} MB in {:.3} s ({:.2} GB/s kernel); results in {}",
             s.backend,
@@ -41,13 +43,12 @@ pub fn run(
             written.dir.display()
         );
     }
-    Ok(results)
+    Ok(summary)
 }
 
 /// The per-gyro and per-pair summary table: each mean ± its standard
 /// error (correlation between revolutions included), then the spread.
-pub fn print_table(results: &Results) {
-    let s = &results.summary;
+pub fn print_table(s: &Summary) {
     let earth = if s.earth_corrected {
         "Earth rate removed ([site])"
     } else {

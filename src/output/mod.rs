@@ -55,6 +55,7 @@
 
 mod atomic;
 mod plot;
+pub mod stream;
 mod table;
 
 use std::fs::{self, File};

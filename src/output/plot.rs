@@ -182,7 +182,6 @@ pub fn tilt_svg(results: &Results) -> String {
 /// rows, at least one range per gyro: [`crate::process::gyro_ranges`]).
 pub(crate) fn tilt_svg_with(results: &Results, ranges: Option<&[Range<usize>]>) -> String {
     let plotted = |r: &&RevolutionRow| r.complete && r.valid && r.mid_s.is_finite();
-    let manifest = &results.summary.manifest;
     // Every pass over the rows (5 M of them at 2 rotations/s) runs on every
     // core; what it computes does not depend on the order (a maximum, a
     // count, a range of finite times), or keeps each series' own order.
@@ -206,7 +205,80 @@ pub(crate) fn tilt_svg_with(results: &Results, ranges: Option<&[Range<usize>]>) 
             || (0, 0, None),
             |a, b| (a.0.max(b.0), a.1 + b.1, merge_ranges(a.2, b.2)),
         );
+    let times = results
+        .pairs
+        .iter()
+        .filter(|p| p.valid && p.time_s.is_finite())
+        .map(|p| p.time_s);
+    let times = times.fold(row_times, |acc, x| Some(extend(acc, x)));
+    let pair_count = results
+        .pairs
+        .par_iter()
+        .map(|p| p.pair as usize + 1)
+        .max()
+        .unwrap_or(0);
     let gyro_count = results.gyro_names.len().max(rows_gyros);
+    let ranges = match ranges.filter(|r| r.len() >= gyro_count) {
+        Some(r) => Some(r[..gyro_count].to_vec()),
+        None => crate::process::gyro_ranges(&results.rows, gyro_count),
+    };
+    let scan = PlotScan {
+        gyro_count,
+        plotted_rows,
+        times,
+        pair_count,
+    };
+    let gyro_points = |g: usize, point: &mut dyn FnMut(&RevolutionRow)| match &ranges {
+        Some(ranges) => results.rows[ranges[g].clone()].iter().for_each(point),
+        None => results
+            .rows
+            .iter()
+            .filter(|r| r.gyro as usize == g)
+            .for_each(point),
+    };
+    let pair_points =
+        |point: &mut dyn FnMut(&crate::solve::PairRow)| results.pairs.iter().for_each(point);
+    tilt_svg_of(
+        &results.summary,
+        &results.gyro_names,
+        &scan,
+        &gyro_points,
+        &pair_points,
+    )
+}
+
+/// What [`tilt_svg_of`] needs to know of all the rows before it draws.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct PlotScan {
+    /// Gyros (the names', or one more than the largest row's gyro).
+    pub gyro_count: usize,
+    /// Complete, valid rows with a finite `mid_s`.
+    pub plotted_rows: usize,
+    /// The range of those rows' `mid_s` and the valid pair rows' finite `time_s`.
+    pub times: Option<(f64, f64)>,
+    /// One more than the largest pair row's `pair` (0 without pair rows).
+    pub pair_count: usize,
+}
+
+/// `tilt.svg` from a [`PlotScan`] of the rows and two ways to visit them
+/// again: `gyro_points(g, f)` calls `f` with gyro g's rows in order,
+/// `pair_points(f)` with every pair row in order (the buckets' sums are then
+/// those of one serial pass).
+pub(crate) fn tilt_svg_of(
+    summary: &crate::process::Summary,
+    gyro_names: &[String],
+    scan: &PlotScan,
+    gyro_points: &(dyn Fn(usize, &mut dyn FnMut(&RevolutionRow)) + Sync),
+    pair_points: &dyn Fn(&mut dyn FnMut(&crate::solve::PairRow)),
+) -> String {
+    let plotted = |r: &&RevolutionRow| r.complete && r.valid && r.mid_s.is_finite();
+    let manifest = &summary.manifest;
+    let PlotScan {
+        gyro_count,
+        plotted_rows,
+        times,
+        pair_count,
+    } = *scan;
     let rate_of = |g: usize| manifest.gyro.get(g).map(|m| m.rotation_hz);
     // The rotation rates, in first-seen order, with their gyros.
     let mut rates: Vec<(Option<f64>, Vec<usize>)> = Vec::new();
@@ -217,25 +289,13 @@ pub(crate) fn tilt_svg_with(results: &Results, ranges: Option<&[Range<usize>]>) 
             None => rates.push((rate, vec![g])),
         }
     }
-    let pair_count = manifest.pair.len().max(
-        results
-            .pairs
-            .par_iter()
-            .map(|p| p.pair as usize + 1)
-            .max()
-            .unwrap_or(0),
-    );
+    let pair_count = manifest.pair.len().max(pair_count);
     let total_rows = rates.len() + pair_count;
     let drawn_rates = rates.len().min(MAX_ROWS);
     let drawn_pairs = pair_count.min(MAX_ROWS - drawn_rates);
 
     // The shared time axis, over everything that will be drawn.
-    let times = results
-        .pairs
-        .iter()
-        .filter(|p| p.valid && p.time_s.is_finite())
-        .map(|p| p.time_s);
-    let x_range = padded_range(times.fold(row_times, |acc, x| Some(extend(acc, x))));
+    let x_range = padded_range(times);
     let (time_div, time_unit) = time_unit(x_range.1 - x_range.0);
 
     // Buckets per series: one per pixel, fewer when many series share the budget.
@@ -268,8 +328,7 @@ pub(crate) fn tilt_svg_with(results: &Results, ranges: Option<&[Range<usize>]>) 
             gyros
                 .iter()
                 .map(|&g| {
-                    let name = results
-                        .gyro_names
+                    let name = gyro_names
                         .get(g)
                         .cloned()
                         .unwrap_or_else(|| format!("gyro {g}"));
@@ -316,33 +375,17 @@ pub(crate) fn tilt_svg_with(results: &Results, ranges: Option<&[Range<usize>]>) 
             panel[slot].buckets.push_at(k, y);
         }
     };
-    let ranges = match ranges.filter(|r| r.len() >= gyro_count) {
-        Some(r) => Some(r[..gyro_count].to_vec()),
-        None => crate::process::gyro_ranges(&results.rows, gyro_count),
-    };
-    match ranges {
-        // Gyro-major rows: each row of panels is filled from its own gyros'
-        // rows, in the table's order (so each bucket's sum is the serial
-        // one), the rows of panels in parallel.
-        Some(ranges) => rows.par_iter_mut().enumerate().for_each(|(i, row)| {
-            for (g, range) in ranges.iter().enumerate() {
-                if let Some((at, slot)) = gyro_slot[g]
-                    && at == i
-                {
-                    for r in &results.rows[range.clone()] {
-                        fill(row, slot, r);
-                    }
-                }
-            }
-        }),
-        None => {
-            for r in &results.rows {
-                if let Some(Some((row, slot))) = gyro_slot.get(r.gyro as usize) {
-                    fill(&mut rows[*row], *slot, r);
-                }
+    // Each row of panels is filled from its own gyros' rows, in order (so
+    // each bucket's sum is the serial one), the rows of panels in parallel.
+    rows.par_iter_mut().enumerate().for_each(|(i, row)| {
+        for g in 0..gyro_count {
+            if let Some((at, slot)) = gyro_slot[g]
+                && at == i
+            {
+                gyro_points(g, &mut |r| fill(row, slot, r));
             }
         }
-    }
+    });
     let first_pair_row = rows.len();
     for p in 0..drawn_pairs {
         let name = manifest.pair.get(p).map_or_else(
@@ -361,12 +404,12 @@ pub(crate) fn tilt_svg_with(results: &Results, ranges: Option<&[Range<usize>]>) 
             }),
         });
     }
-    for p in &results.pairs {
+    pair_points(&mut |p| {
         let Some(row) = rows.get_mut(first_pair_row + p.pair as usize) else {
-            continue;
+            return;
         };
         if (p.pair as usize) >= drawn_pairs || !p.valid {
-            continue;
+            return;
         }
         for (panel, y) in row
             .panels
@@ -375,7 +418,7 @@ pub(crate) fn tilt_svg_with(results: &Results, ranges: Option<&[Range<usize>]>) 
         {
             panel[0].buckets.push(p.time_s, y);
         }
-    }
+    });
 
     let row_h = ROW_HEAD + PANEL_H + ROW_GAP;
     let grid_bottom = TOP + rows.len().max(1) as f64 * row_h;
@@ -386,8 +429,7 @@ pub(crate) fn tilt_svg_with(results: &Results, ranges: Option<&[Range<usize>]>) 
         r#"<svg xmlns="http://www.w3.org/2000/svg" width="{WIDTH}" height="{height}" viewBox="0 0 {WIDTH} {height}" font-family="sans-serif" font-size="11">"#
     );
     let _ = writeln!(svg, r#"<rect width="100%" height="100%" fill="white"/>"#);
-    let source = results
-        .summary
+    let source = summary
         .manifest_path
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
@@ -406,8 +448,8 @@ pub(crate) fn tilt_svg_with(results: &Results, ranges: Option<&[Range<usize>]>) 
         r##"<text x="{LEFT}" y="46" fill="#555">{} complete, valid revolutions of {} gyro(s) · backend {} · {} · band: min–max per {} px bucket, line: mean</text>"##,
         plotted_rows,
         gyro_count,
-        xml_escape(&results.summary.backend),
-        if results.summary.earth_corrected {
+        xml_escape(&summary.backend),
+        if summary.earth_corrected {
             "Earth-corrected"
         } else {
             "not Earth-corrected"
@@ -597,7 +639,7 @@ fn draw_panel(
 }
 
 /// Grows `(lo, hi)` to include `x`.
-fn extend(acc: Option<(f64, f64)>, x: f64) -> (f64, f64) {
+pub(crate) fn extend(acc: Option<(f64, f64)>, x: f64) -> (f64, f64) {
     match acc {
         None => (x, x),
         Some((lo, hi)) => (lo.min(x), hi.max(x)),

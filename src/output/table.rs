@@ -621,7 +621,7 @@ pub(super) fn write_npy_file<R: Record + Sync>(
 }
 
 /// Appends the packed records of `rows` in `format` to `out`.
-fn npy_records<R: Record>(rows: &[R], out: &mut Vec<u8>, format: Format) {
+pub(super) fn npy_records<R: Record>(rows: &[R], out: &mut Vec<u8>, format: Format) {
     out.reserve(rows.len() * record_size::<R>(format));
     match format {
         Format::Lean => R::lean_records(rows, out),
