@@ -708,32 +708,53 @@ impl<const N: usize> ColumnGather<N> {
     pub fn finish(&self) -> [Stat; N] {
         std::array::from_fn(|i| {
             let v = &self.values[i];
-            stat_of(self.sum[i], v.len(), |sem| sem.push_all(v))
+            let mut pass = StatPass::new(self.sum[i], v.len());
+            pass.push_all(v);
+            pass.finish()
         })
     }
 }
 
-/// The [`Stat`] of `count` finite values whose sum (in order) is `sum`:
-/// `second_pass` pushes the values, in order, into the [`uncertainty::Sem`]
-/// it is given (at once or in pieces: the same operations either way).
-pub(crate) fn stat_of(
-    sum: f64,
+/// The second pass of a [`Stat`] of `count` finite values whose sum (in
+/// order) is known: the values pushed again, in order ([`StatPass::push_all`],
+/// at once or in pieces: the same operations either way), then
+/// [`StatPass::finish`].
+#[derive(Clone, Debug)]
+pub(crate) struct StatPass {
     count: usize,
-    second_pass: impl FnOnce(&mut uncertainty::Sem),
-) -> Stat {
-    let mean = sum / count as f64;
-    // Σ (x − mean)² in order, for the standard deviation and the SEM.
-    let mut sem = uncertainty::Sem::new(count, mean);
-    second_pass(&mut sem);
-    let dev = sem.sum_sq_dev();
-    Stat {
-        mean: if count == 0 { f64::NAN } else { mean },
-        std: if count > 1 {
-            (dev / (count - 1) as f64).sqrt()
-        } else {
-            f64::NAN
-        },
-        count,
-        sem: sem.finish(),
+    mean: f64,
+    sem: uncertainty::Sem,
+}
+
+impl StatPass {
+    pub(crate) fn new(sum: f64, count: usize) -> StatPass {
+        let mean = sum / count as f64;
+        StatPass {
+            count,
+            mean,
+            sem: uncertainty::Sem::new(count, mean),
+        }
+    }
+
+    /// The next values, in order.
+    #[inline]
+    pub(crate) fn push_all(&mut self, values: &[f64]) {
+        self.sem.push_all(values);
+    }
+
+    pub(crate) fn finish(self) -> Stat {
+        let (count, mean) = (self.count, self.mean);
+        // Σ (x − mean)² in order, for the standard deviation and the SEM.
+        let dev = self.sem.sum_sq_dev();
+        Stat {
+            mean: if count == 0 { f64::NAN } else { mean },
+            std: if count > 1 {
+                (dev / (count - 1) as f64).sqrt()
+            } else {
+                f64::NAN
+            },
+            count,
+            sem: self.sem.finish(),
+        }
     }
 }

@@ -247,6 +247,11 @@ pub(crate) fn tilt_svg_with(results: &Results, ranges: Option<&[Range<usize>]>) 
     )
 }
 
+/// Visits gyro g's rows, in order ([`tilt_svg_of`]).
+pub(crate) type GyroPoints<'a> = dyn Fn(usize, &mut dyn FnMut(&RevolutionRow)) + Sync + 'a;
+/// Visits every pair row, in order ([`tilt_svg_of`]).
+pub(crate) type PairPoints<'a> = dyn Fn(&mut dyn FnMut(&crate::solve::PairRow)) + 'a;
+
 /// What [`tilt_svg_of`] needs to know of all the rows before it draws.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct PlotScan {
@@ -268,8 +273,8 @@ pub(crate) fn tilt_svg_of(
     summary: &crate::process::Summary,
     gyro_names: &[String],
     scan: &PlotScan,
-    gyro_points: &(dyn Fn(usize, &mut dyn FnMut(&RevolutionRow)) + Sync),
-    pair_points: &dyn Fn(&mut dyn FnMut(&crate::solve::PairRow)),
+    gyro_points: &GyroPoints<'_>,
+    pair_points: &PairPoints<'_>,
 ) -> String {
     let plotted = |r: &&RevolutionRow| r.complete && r.valid && r.mid_s.is_finite();
     let manifest = &summary.manifest;
@@ -378,8 +383,8 @@ pub(crate) fn tilt_svg_of(
     // Each row of panels is filled from its own gyros' rows, in order (so
     // each bucket's sum is the serial one), the rows of panels in parallel.
     rows.par_iter_mut().enumerate().for_each(|(i, row)| {
-        for g in 0..gyro_count {
-            if let Some((at, slot)) = gyro_slot[g]
+        for (g, slot) in gyro_slot.iter().enumerate() {
+            if let Some((at, slot)) = *slot
                 && at == i
             {
                 gyro_points(g, &mut |r| fill(row, slot, r));

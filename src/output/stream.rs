@@ -51,7 +51,7 @@ use crate::plan::Plan;
 use crate::process::{self, GyroSummary, North, PairSummary, Summary};
 use crate::progress::Progress;
 use crate::recording::{Channel, Recording};
-use crate::solve::{self, PairRow, RevolutionRow, Stat};
+use crate::solve::{self, PairRow, RevolutionRow, RowMaker, Stat};
 use crate::timestamps;
 use crate::uncertainty::{AttitudeStream, GyroStream, neighbour_correlation};
 
@@ -164,6 +164,20 @@ pub fn process_to_with(
     }
 }
 
+/// How many windows [`process_to_with`] cuts `recording` into with
+/// `engine` and `windowing` (1: it runs as `process` + `write_results`).
+pub fn window_count(
+    recording: &Recording,
+    engine: &Engine,
+    windowing: &Windowing,
+) -> Result<usize> {
+    let plans = process::plan_recording(recording)?;
+    let channels = (0..recording.gyros())
+        .map(|g| recording.channel(g))
+        .collect::<Result<Vec<_>>>()?;
+    Ok(windows(engine, &channels, &plans, windowing).len())
+}
+
 /// Which rows each `.npy` holds, and when full, the first row that made it so.
 #[derive(Clone, Copy, Debug, Default)]
 struct Formats {
@@ -246,6 +260,58 @@ fn windows(
     out
 }
 
+/// The sink of a window: each part's rows solved into a buffer of its own
+/// ([`RowMaker`], cloned per part as [`crate::backend::sink::Table`] does),
+/// the buffers kept from window to window.
+struct RowSink<'m> {
+    makers: &'m [RowMaker<'m>],
+    pool: Vec<Vec<RevolutionRow>>,
+    /// The parts of the last `writers` call: (gyro, revolutions).
+    parts: Vec<(usize, usize)>,
+}
+
+impl StatsSink for RowSink<'_> {
+    fn writers(&mut self, parts: &[(usize, usize)]) -> Result<Vec<Box<dyn StatsWriter + '_>>> {
+        let makers = self.makers;
+        if let Some(&(g, _)) = parts.iter().find(|(g, _)| *g >= makers.len()) {
+            return Err(Error::Backend(format!(
+                "a part names gyro {g} of {}",
+                makers.len()
+            )));
+        }
+        self.parts = parts.to_vec();
+        if self.pool.len() < parts.len() {
+            self.pool.resize_with(parts.len(), Vec::new);
+        }
+        Ok(self
+            .pool
+            .iter_mut()
+            .zip(parts)
+            .map(|(rows, &(g, n))| {
+                rows.clear();
+                rows.reserve(n);
+                Box::new(PartWriter {
+                    rows,
+                    maker: makers[g],
+                }) as Box<dyn StatsWriter + '_>
+            })
+            .collect())
+    }
+}
+
+/// One part's writer: its rows, in order.
+struct PartWriter<'a, 'm> {
+    rows: &'a mut Vec<RevolutionRow>,
+    maker: RowMaker<'m>,
+}
+
+impl StatsWriter for PartWriter<'_, '_> {
+    #[inline]
+    fn push(&mut self, revolution: &crate::plan::Revolution, stats: &crate::stats::RevStats) {
+        self.rows.push(self.maker.row(revolution, stats));
+    }
+}
+
 /// A sink that only notes the parts a backend asks for, then refuses them.
 #[derive(Default)]
 struct Probe {
@@ -281,17 +347,42 @@ const PAIR_SPILL: usize = 7;
 /// A file of fixed records of f64, each gyro's (pair's) in a region of its own.
 struct Spill {
     file: File,
-    /// Each region's first record.
-    base: Vec<u64>,
-    /// Records written per region.
-    count: Vec<usize>,
     width: usize,
-    /// Records waiting per region (written once a chunk is full).
-    pending: Vec<Vec<f64>>,
+    regions: Vec<Region>,
+}
+
+/// One gyro's (pair's) part of a [`Spill`]: written in order, by one thread.
+struct Region {
+    /// The region's first record.
+    base: u64,
+    /// Records written.
+    count: usize,
+    /// Records waiting (written once a chunk is full).
+    pending: Vec<f64>,
 }
 
 /// Records a spill region buffers before writing.
 const SPILL_CHUNK: usize = 4096;
+
+impl Region {
+    fn push(&mut self, file: &File, values: &[f64]) -> io::Result<()> {
+        self.pending.extend_from_slice(values);
+        if self.pending.len() >= SPILL_CHUNK * values.len() {
+            self.flush(file, values.len())?;
+        }
+        Ok(())
+    }
+
+    fn flush(&mut self, file: &File, width: usize) -> io::Result<()> {
+        // (native byte order: the scratch file is read back by this process)
+        let bytes: &[u8] = bytemuck::cast_slice(&self.pending);
+        let at = (self.base + self.count as u64) * (width * 8) as u64;
+        file.write_all_at(bytes, at)?;
+        self.count += self.pending.len() / width;
+        self.pending.clear();
+        Ok(())
+    }
+}
 
 impl Spill {
     fn create(path: &Path, sizes: &[usize], width: usize) -> io::Result<Spill> {
@@ -300,96 +391,89 @@ impl Spill {
             .write(true)
             .create_new(true)
             .open(path)?;
-        let mut base = Vec::with_capacity(sizes.len());
+        let mut regions = Vec::with_capacity(sizes.len());
         let mut at = 0u64;
         for &n in sizes {
-            base.push(at);
+            regions.push(Region {
+                base: at,
+                count: 0,
+                pending: Vec::new(),
+            });
             at += n as u64;
         }
         Ok(Spill {
             file,
-            base,
-            count: vec![0; sizes.len()],
             width,
-            pending: vec![Vec::new(); sizes.len()],
+            regions,
         })
     }
 
-    fn push(&mut self, region: usize, values: &[f64]) -> io::Result<()> {
-        debug_assert_eq!(values.len(), self.width);
-        self.pending[region].extend_from_slice(values);
-        if self.pending[region].len() >= SPILL_CHUNK * self.width {
-            self.flush(region)?;
-        }
-        Ok(())
-    }
-
-    fn flush(&mut self, region: usize) -> io::Result<()> {
-        let buf = std::mem::take(&mut self.pending[region]);
-        let bytes: Vec<u8> = buf.iter().flat_map(|x| x.to_le_bytes()).collect();
-        let at = (self.base[region] + self.count[region] as u64) * (self.width * 8) as u64;
-        self.file.write_all_at(&bytes, at)?;
-        self.count[region] += buf.len() / self.width;
-        self.pending[region] = buf;
-        self.pending[region].clear();
-        Ok(())
-    }
-
     fn flush_all(&mut self) -> io::Result<()> {
-        (0..self.pending.len()).try_for_each(|r| self.flush(r))
+        let (file, width) = (&self.file, self.width);
+        self.regions
+            .iter_mut()
+            .try_for_each(|r| r.flush(file, width))
     }
 
     /// Calls `f` with region `region`'s records, in order, a chunk at a time.
     fn read(&self, region: usize, mut f: impl FnMut(&[f64])) -> io::Result<()> {
         let w = self.width;
-        let mut buf = vec![0u8; SPILL_CHUNK * w * 8];
-        let mut values = Vec::with_capacity(SPILL_CHUNK * w);
+        let (base, count) = (self.regions[region].base, self.regions[region].count);
+        let mut values = vec![0.0f64; SPILL_CHUNK * w];
         let mut done = 0usize;
-        while done < self.count[region] {
-            let n = (self.count[region] - done).min(SPILL_CHUNK);
-            let bytes = &mut buf[..n * w * 8];
-            let at = (self.base[region] + done as u64) * (w * 8) as u64;
-            self.file.read_exact_at(bytes, at)?;
-            values.clear();
-            values.extend(
-                bytes
-                    .chunks_exact(8)
-                    .map(|b| f64::from_le_bytes(b.try_into().unwrap_or([0; 8]))),
-            );
-            f(&values);
+        while done < count {
+            let n = (count - done).min(SPILL_CHUNK);
+            let chunk = &mut values[..n * w];
+            let at = (base + done as u64) * (w * 8) as u64;
+            self.file
+                .read_exact_at(bytemuck::cast_slice_mut(chunk), at)?;
+            f(chunk);
             done += n;
         }
         Ok(())
     }
 
-    /// Column `c`'s finite values of region `region`, in order, a chunk at a time.
-    fn finite(&self, region: usize, c: usize, mut f: impl FnMut(&[f64])) -> io::Result<()> {
-        let mut col = Vec::with_capacity(SPILL_CHUNK);
+    /// One pass over region `region`: the [`Stat`] of each of the `S`
+    /// summary columns (record columns `1..=S`; `sum`, `count` their finite
+    /// values' sum and count) and, of `A` of those columns (`allan[a].0`),
+    /// the finite values at `allan[a].1` of their indices (an Allan run).
+    fn second_pass<const S: usize, const A: usize>(
+        &self,
+        region: usize,
+        sum: [f64; S],
+        count: [usize; S],
+        allan: [(usize, std::ops::Range<usize>); A],
+    ) -> io::Result<([Stat; S], [Vec<f64>; A])> {
+        debug_assert_eq!(self.width, S + 1);
+        let mut passes: [solve::StatPass; S] =
+            std::array::from_fn(|c| solve::StatPass::new(sum[c], count[c]));
+        let mut runs: [Vec<f64>; A] = std::array::from_fn(|a| Vec::with_capacity(allan[a].1.len()));
+        // Finite values seen so far per column.
+        let mut seen = [0usize; S];
+        let mut col: Vec<f64> = Vec::with_capacity(SPILL_CHUNK);
         self.read(region, |records| {
-            col.clear();
-            col.extend(
-                records
-                    .chunks_exact(self.width)
-                    .map(|r| r[c])
-                    .filter(|x| x.is_finite()),
-            );
-            f(&col);
-        })
-    }
-
-    /// The finite values of column `c` at `range` of their indices.
-    fn run(&self, region: usize, c: usize, range: std::ops::Range<usize>) -> io::Result<Vec<f64>> {
-        let mut out = Vec::with_capacity(range.len());
-        let mut at = 0usize;
-        self.finite(region, c, |vals| {
-            let (lo, hi) = (at, at + vals.len());
-            let (a, b) = (range.start.max(lo), range.end.min(hi));
-            if a < b {
-                out.extend_from_slice(&vals[a - lo..b - lo]);
+            for c in 0..S {
+                col.clear();
+                col.extend(
+                    records
+                        .chunks_exact(S + 1)
+                        .map(|r| r[1 + c])
+                        .filter(|x| x.is_finite()),
+                );
+                passes[c].push_all(&col);
+                let (lo, hi) = (seen[c], seen[c] + col.len());
+                for (a, (ac, range)) in allan.iter().enumerate() {
+                    if *ac == c {
+                        let (x, y) = (range.start.max(lo), range.end.min(hi));
+                        if x < y {
+                            runs[a].extend_from_slice(&col[x - lo..y - lo]);
+                        }
+                    }
+                }
+                seen[c] = hi;
             }
-            at = hi;
         })?;
-        Ok(out)
+        Ok((passes.map(solve::StatPass::finish), runs))
     }
 }
 
@@ -474,11 +558,11 @@ fn pair_columns(r: &PairRow) -> [f64; 6] {
     ]
 }
 
-/// The Allan series of a gyro row ([`allan_revs::GYRO_SERIES`]) as spill
-/// columns: rate offset, θz, θx, frame rates x and z.
-const GYRO_ALLAN_SPILL: [usize; 5] = [7, 3, 4, 1, 2];
-/// Of a pair row ([`allan_revs::PAIR_SERIES`]): ωx, ωz, θz, θx.
-const PAIR_ALLAN_SPILL: [usize; 4] = [3, 4, 1, 2];
+/// The Allan series of a gyro row ([`allan_revs::GYRO_SERIES`]) as summary
+/// columns ([`gyro_columns`]): rate offset, θz, θx, frame rates x and z.
+const GYRO_ALLAN_COLUMN: [usize; 5] = [6, 2, 3, 0, 1];
+/// Of a pair row ([`allan_revs::PAIR_SERIES`], [`pair_columns`]): ωx, ωz, θz, θx.
+const PAIR_ALLAN_COLUMN: [usize; 4] = [2, 3, 0, 1];
 
 /// The number of pair rows of forward plan `f` and reverse plan `r` (what
 /// [`solve::pair_rows`] makes: a forward revolution ≥ 0, complete, whose
@@ -661,9 +745,22 @@ impl Run<'_> {
         let total_bytes: u64 = self.channels.iter().map(|c| c.bytes()).sum();
         let mut advanced = 0u64;
         let mut rows_done = 0usize;
-        let mut buf = Vec::new();
-        let mut out: Vec<RevolutionRow> = Vec::new();
         let backend = self.engine.backend();
+        let tables = solve::phase_tables(plans);
+        let makers: Vec<RowMaker> = plans
+            .iter()
+            .zip(&tables)
+            .zip(&recording.phases)
+            .enumerate()
+            .map(|(g, ((p, t), phase))| RowMaker::new(g as u32, p, t, site).with_phase(p, phase))
+            .collect();
+        let mut sink = RowSink {
+            makers: &makers,
+            pool: Vec::new(),
+            parts: Vec::new(),
+        };
+        // Each gyro's decided rows of a window and their records, kept.
+        let mut outs: Vec<(Vec<RevolutionRow>, Vec<u8>)> = vec![(Vec::new(), Vec::new()); gyros];
 
         for (wi, window) in self.windows.iter().enumerate() {
             let last_window = wi + 1 == self.windows.len();
@@ -673,93 +770,123 @@ impl Run<'_> {
                 .map(|(p, r)| p.window(r.clone()))
                 .collect();
             let kernel = Instant::now();
-            let (mut rows, ranges) = solve::solve_all_with(
-                backend,
-                self.channels,
-                &views,
-                &recording.phases,
-                site,
-                &Progress::hidden(),
-            )?;
+            // The rows of each part the backend asks for, into buffers kept
+            // from window to window.
+            sink.parts.clear();
+            backend.stream(self.channels, &views, &mut sink, &Progress::hidden())?;
             kernel_s += kernel.elapsed().as_secs_f64();
+            // Each gyro's parts, in order, all of its window's rows.
+            let mut gyro_parts: Vec<Vec<usize>> = vec![Vec::new(); gyros];
+            for (i, &(g, _)) in sink.parts.iter().enumerate() {
+                gyro_parts[g].push(i);
+            }
+            for (g, view) in views.iter().enumerate() {
+                let got: usize = gyro_parts[g].iter().map(|&i| sink.pool[i].len()).sum();
+                if got != view.revolutions().len() {
+                    return Err(Error::Backend(format!(
+                        "the backend wrote {got} of gyro {g}'s {} revolutions",
+                        view.revolutions().len()
+                    )));
+                }
+            }
             if let Some(t) = timing.as_mut() {
-                for (view, range) in views.iter().zip(&ranges) {
-                    for (row, rev) in rows[range.clone()]
-                        .iter_mut()
-                        .zip(view.revolutions().iter())
-                    {
-                        if t.spans_bad_interval(rev.footprint.0, rev.footprint.1) {
-                            row.flag_timing();
-                            t.revolutions_flagged += 1;
+                for (view, parts) in views.iter().zip(&gyro_parts) {
+                    let mut revs = view.revolutions().iter();
+                    for &i in parts {
+                        for (row, rev) in sink.pool[i].iter_mut().zip(&mut revs) {
+                            if t.spans_bad_interval(rev.footprint.0, rev.footprint.1) {
+                                row.flag_timing();
+                                t.revolutions_flagged += 1;
+                            }
                         }
                     }
                 }
             }
-            // Each gyro's rows whose columns are decided, in order, gyro
-            // after gyro (one gyro's at a time beside the window's).
-            for (g, range) in ranges.iter().enumerate() {
-                out.clear();
-                streams[g].push(&rows[range.clone()]);
-                streams[g].drain(|r| out.push(r));
-                let out = &out;
-                let t = &mut tallies[g];
-                let first = t.emitted;
-                for r in out {
-                    let at = t.emitted;
-                    t.emitted += 1;
-                    if rev_format == Format::Lean
-                        && t.first_unfit.is_none()
-                        && !r.lean_fits(gyro_rate[g])
-                    {
-                        t.first_unfit = Some(at);
+            let window_rows: usize = views.iter().map(|v| v.revolutions().len()).sum();
+            // Each gyro's rows whose columns are decided, in order, the
+            // gyros in parallel: tallied, spilled, written.
+            let pool = &sink.pool;
+            let (gyro_file, rev_file) = (&gyro_spill.file, &rev_file);
+            let ready: Vec<(usize, Option<(f64, f64)>)> = streams
+                .par_iter_mut()
+                .zip(tallies.par_iter_mut())
+                .zip(gyro_spill.regions.par_iter_mut())
+                .zip(outs.par_iter_mut())
+                .zip(gyro_parts.par_iter())
+                .enumerate()
+                .map(|(g, ((((stream, t), region), (out, buf)), parts))| {
+                    out.clear();
+                    for &i in parts {
+                        stream.push(&pool[i]);
                     }
-                    t.complete += usize::from(r.complete);
-                    t.invalid += usize::from(!r.valid);
-                    t.timing_flagged += usize::from(!r.timing_ok);
-                    if r.complete && r.valid {
-                        let cols = gyro_columns(r);
-                        for c in 0..8 {
-                            if cols[c].is_finite() {
-                                t.sum[c] += cols[c];
-                                t.count[c] += 1;
+                    stream.drain(|r| out.push(r));
+                    let (mut plotted, mut times) = (0usize, None);
+                    let first = t.emitted;
+                    for r in out.iter() {
+                        let at = t.emitted;
+                        t.emitted += 1;
+                        if rev_format == Format::Lean
+                            && t.first_unfit.is_none()
+                            && !r.lean_fits(gyro_rate[g])
+                        {
+                            t.first_unfit = Some(at);
+                        }
+                        t.complete += usize::from(r.complete);
+                        t.invalid += usize::from(!r.valid);
+                        t.timing_flagged += usize::from(!r.timing_ok);
+                        if r.complete && r.valid {
+                            let cols = gyro_columns(r);
+                            for (c, &x) in cols.iter().enumerate() {
+                                if x.is_finite() {
+                                    t.sum[c] += x;
+                                    t.count[c] += 1;
+                                }
+                            }
+                            let mut rec = [0.0; GYRO_SPILL];
+                            rec[0] = r.mid_s;
+                            rec[1..].copy_from_slice(&cols);
+                            region.push(gyro_file, &rec).map_err(io_err(&spill_path))?;
+                            if r.mid_s.is_finite() {
+                                plotted += 1;
+                                times = Some(super::plot::extend(times, r.mid_s));
                             }
                         }
-                        let mut rec = [0.0; GYRO_SPILL];
-                        rec[0] = r.mid_s;
-                        rec[1..].copy_from_slice(&cols);
-                        gyro_spill.push(g, &rec).map_err(io_err(&spill_path))?;
-                        if r.mid_s.is_finite() {
-                            plotted_rows += 1;
-                            row_times = Some(super::plot::extend(row_times, r.mid_s));
+                        if r.complete {
+                            let v = [
+                                r.rate_offset_deg_h,
+                                r.tilt_z_urad,
+                                r.tilt_x_urad,
+                                r.frame_rate_x_deg_h,
+                                r.frame_rate_z_deg_h,
+                            ];
+                            t.runs
+                                .push(r.revolution, if r.valid { v } else { [f64::NAN; 5] });
+                        }
+                        if r.attitude_x_urad.is_finite() {
+                            t.last_attitude = Some([
+                                r.attitude_x_urad,
+                                r.attitude_z_urad,
+                                r.attitude_x_sigma_urad,
+                                r.attitude_z_sigma_urad,
+                            ]);
                         }
                     }
-                    if r.complete {
-                        let v = [
-                            r.rate_offset_deg_h,
-                            r.tilt_z_urad,
-                            r.tilt_x_urad,
-                            r.frame_rate_x_deg_h,
-                            r.frame_rate_z_deg_h,
-                        ];
-                        t.runs
-                            .push(r.revolution, if r.valid { v } else { [f64::NAN; 5] });
+                    if !out.is_empty() {
+                        buf.clear();
+                        table::npy_records(out, buf, rev_format);
+                        rev_file
+                            .write_all_at(buf, rev_base + (gyro_first[g] + first) as u64 * rev_size)
+                            .map_err(io_err(&shown("revolutions.npy")))?;
                     }
-                    if r.attitude_x_urad.is_finite() {
-                        t.last_attitude = Some([
-                            r.attitude_x_urad,
-                            r.attitude_z_urad,
-                            r.attitude_x_sigma_urad,
-                            r.attitude_z_sigma_urad,
-                        ]);
-                    }
-                }
-                if !out.is_empty() {
-                    buf.clear();
-                    table::npy_records(out, &mut buf, rev_format);
-                    rev_file
-                        .write_all_at(&buf, rev_base + (gyro_first[g] + first) as u64 * rev_size)
-                        .map_err(io_err(&shown("revolutions.npy")))?;
-                }
+                    Ok((plotted, times))
+                })
+                .collect::<Result<_>>()?;
+            for (g, ((plotted, times), (out, _))) in ready.iter().zip(&outs).enumerate() {
+                plotted_rows += plotted;
+                row_times = match (row_times, *times) {
+                    (Some(a), Some(b)) => Some((a.0.min(b.0), a.1.max(b.1))),
+                    (a, b) => a.or(b),
+                };
                 for s in states.iter_mut() {
                     if s.reverse == g {
                         s.reverse_rows.extend(out.iter().copied());
@@ -774,83 +901,102 @@ impl Run<'_> {
                     }
                 }
             }
-            rows_done += rows.len();
-            drop(rows);
-            // The pairs: forward rows wait for their reverse match.
-            for (p, s) in states.iter_mut().enumerate() {
-                let reverse_done = s.reverse_seen == lens[s.reverse];
-                while let Some(f) = s.waiting.front() {
-                    let k = f.revolution + s.shift;
-                    while s.reverse_rows.front().is_some_and(|b| b.revolution < k) {
-                        s.reverse_rows.pop_front();
-                    }
-                    let arrived = s.first_reverse + s.reverse_seen as i64;
-                    if k < s.first_reverse {
-                        s.waiting.pop_front();
-                        continue;
-                    }
-                    if k >= arrived {
-                        if reverse_done {
+            drop(ready);
+            rows_done += window_rows;
+            // The pairs, in parallel: forward rows wait for their reverse match.
+            let (pair_file_ref, pair_spill_file) = (&pair_file, &pair_spill.file);
+            let times: Vec<Option<(f64, f64)>> = states
+                .par_iter_mut()
+                .zip(pair_spill.regions.par_iter_mut())
+                .enumerate()
+                .map(|(p, (s, region))| {
+                    let mut pair_times = None;
+                    let reverse_done = s.reverse_seen == lens[s.reverse];
+                    while let Some(f) = s.waiting.front() {
+                        let k = f.revolution + s.shift;
+                        while s.reverse_rows.front().is_some_and(|b| b.revolution < k) {
+                            s.reverse_rows.pop_front();
+                        }
+                        let arrived = s.first_reverse + s.reverse_seen as i64;
+                        if k < s.first_reverse {
                             s.waiting.pop_front();
                             continue;
                         }
-                        break;
+                        if k >= arrived {
+                            if reverse_done {
+                                s.waiting.pop_front();
+                                continue;
+                            }
+                            break;
+                        }
+                        let f = s.waiting.pop_front().unwrap_or_default();
+                        if let Some(b) = s.reverse_rows.front().filter(|b| b.revolution == k)
+                            && b.complete
+                        {
+                            s.attitude
+                                .push(solve::pair_row(p as u32, &f, b, s.w, s.earth));
+                        }
                     }
-                    let f = s.waiting.pop_front().unwrap_or_default();
-                    if let Some(b) = s.reverse_rows.front().filter(|b| b.revolution == k)
-                        && b.complete
-                    {
-                        s.attitude
-                            .push(solve::pair_row(p as u32, &f, b, s.w, s.earth));
-                    }
-                }
-                let mut out = Vec::new();
-                s.attitude.drain(last_window, |r| out.push(r));
-                let first = s.emitted;
-                for r in &out {
-                    let at = s.emitted;
-                    s.emitted += 1;
-                    if pair_format == Format::Lean
-                        && s.first_unfit.is_none()
-                        && !r.lean_fits(pair_rate[p])
-                    {
-                        s.first_unfit = Some(at);
-                    }
-                    if r.valid {
-                        let cols = pair_columns(r);
-                        for c in 0..6 {
-                            if cols[c].is_finite() {
-                                s.sum[c] += cols[c];
-                                s.count[c] += 1;
+                    let mut out = Vec::new();
+                    s.attitude.drain(last_window, |r| out.push(r));
+                    let first = s.emitted;
+                    for r in &out {
+                        let at = s.emitted;
+                        s.emitted += 1;
+                        if pair_format == Format::Lean
+                            && s.first_unfit.is_none()
+                            && !r.lean_fits(pair_rate[p])
+                        {
+                            s.first_unfit = Some(at);
+                        }
+                        if r.valid {
+                            let cols = pair_columns(r);
+                            for (c, &x) in cols.iter().enumerate() {
+                                if x.is_finite() {
+                                    s.sum[c] += x;
+                                    s.count[c] += 1;
+                                }
+                            }
+                            let mut rec = [0.0; PAIR_SPILL];
+                            rec[0] = r.time_s;
+                            rec[1..].copy_from_slice(&cols);
+                            region
+                                .push(pair_spill_file, &rec)
+                                .map_err(io_err(&pair_spill_path))?;
+                            if r.time_s.is_finite() {
+                                pair_times = Some(super::plot::extend(pair_times, r.time_s));
                             }
                         }
-                        let mut rec = [0.0; PAIR_SPILL];
-                        rec[0] = r.time_s;
-                        rec[1..].copy_from_slice(&cols);
-                        pair_spill.push(p, &rec).map_err(io_err(&pair_spill_path))?;
-                        if r.time_s.is_finite() {
-                            pair_times = Some(super::plot::extend(pair_times, r.time_s));
-                        }
+                        let v = [
+                            r.omega_x_deg_h,
+                            r.omega_z_deg_h,
+                            r.tilt_z_urad,
+                            r.tilt_x_urad,
+                        ];
+                        s.runs
+                            .push(r.revolution, if r.valid { v } else { [f64::NAN; 4] });
                     }
-                    let v = [
-                        r.omega_x_deg_h,
-                        r.omega_z_deg_h,
-                        r.tilt_z_urad,
-                        r.tilt_x_urad,
-                    ];
-                    s.runs
-                        .push(r.revolution, if r.valid { v } else { [f64::NAN; 4] });
-                }
-                if !out.is_empty() {
-                    buf.clear();
-                    table::npy_records(&out, &mut buf, pair_format);
-                    pair_file
-                        .write_all_at(&buf, pair_base + (pair_first[p] + first) as u64 * pair_size)
-                        .map_err(io_err(&shown("pairs.npy")))?;
-                }
-                if let Some(kept) = s.kept.as_mut() {
-                    kept.extend_from_slice(&out);
-                }
+                    if !out.is_empty() {
+                        let mut buf = Vec::new();
+                        table::npy_records(&out, &mut buf, pair_format);
+                        pair_file_ref
+                            .write_all_at(
+                                &buf,
+                                pair_base + (pair_first[p] + first) as u64 * pair_size,
+                            )
+                            .map_err(io_err(&shown("pairs.npy")))?;
+                    }
+                    if let Some(kept) = s.kept.as_mut() {
+                        kept.extend_from_slice(&out);
+                    }
+                    Ok(pair_times)
+                })
+                .collect::<Result<_>>()?;
+            for t in times.into_iter().flatten() {
+                pair_times = Some(match pair_times {
+                    Some(a) => (f64::min(a.0, t.0), f64::max(a.1, t.1)),
+                    None => t,
+                });
             }
             let to = (total_bytes as f64 * rows_done as f64 / total_rows.max(1) as f64) as u64;
             self.progress.advance(to.saturating_sub(advanced));
@@ -894,39 +1040,70 @@ impl Run<'_> {
             }));
         }
 
-        // Second passes over the spilled values: the summaries, in parallel.
-        let gyro_stats: Vec<[Stat; 8]> = (0..gyros)
+        // Second passes over the spilled values, a gyro (pair) per thread at
+        // a time: the summaries, and each series' longest run for allan.csv
+        // (curved where read, so that no run outlives its curve).
+        let allan = opts.revolutions_csv;
+        let gyro_passes: Vec<([Stat; 8], Vec<allan_revs::Job>)> = (0..gyros)
             .into_par_iter()
             .map(|g| {
                 let t = &tallies[g];
-                let mut out = [Stat::default(); 8];
-                for (c, o) in out.iter_mut().enumerate() {
-                    let mut err = Ok(());
-                    *o = solve::stat_of(t.sum[c], t.count[c], |sem| {
-                        err = gyro_spill.finite(g, 1 + c, |v| sem.push_all(v));
-                    });
-                    err?;
-                }
-                Ok(out)
+                let runs: [(usize, std::ops::Range<usize>); 5] = std::array::from_fn(|c| {
+                    let range = if allan { t.runs.best[c].clone() } else { 0..0 };
+                    (GYRO_ALLAN_COLUMN[c], range)
+                });
+                let (stats, ys) = gyro_spill.second_pass(g, t.sum, t.count, runs)?;
+                let jobs = if allan && g < m.gyro.len() {
+                    ys.iter()
+                        .zip(allan_revs::GYRO_SERIES)
+                        .map(|(y, label)| {
+                            allan_revs::series_job(
+                                "gyro",
+                                &m.gyro[g].name,
+                                label,
+                                plans[g].period_s(),
+                                y,
+                            )
+                        })
+                        .collect()
+                } else {
+                    Vec::new()
+                };
+                Ok((stats, jobs))
             })
             .collect::<io::Result<_>>()
             .map_err(io_err(&spill_path))?;
-        let pair_stats: Vec<[Stat; 6]> = (0..states.len())
+        let pair_passes: Vec<([Stat; 6], Vec<allan_revs::Job>)> = (0..states.len())
             .into_par_iter()
             .map(|p| {
                 let s = &states[p];
-                let mut out = [Stat::default(); 6];
-                for (c, o) in out.iter_mut().enumerate() {
-                    let mut err = Ok(());
-                    *o = solve::stat_of(s.sum[c], s.count[c], |sem| {
-                        err = pair_spill.finite(p, 1 + c, |v| sem.push_all(v));
-                    });
-                    err?;
-                }
-                Ok(out)
+                let runs: [(usize, std::ops::Range<usize>); 4] = std::array::from_fn(|c| {
+                    let range = if allan { s.runs.best[c].clone() } else { 0..0 };
+                    (PAIR_ALLAN_COLUMN[c], range)
+                });
+                let (stats, ys) = pair_spill.second_pass(p, s.sum, s.count, runs)?;
+                let t0 = plans[s.forward].period_s();
+                let jobs = if allan {
+                    ys.iter()
+                        .zip(allan_revs::PAIR_SERIES)
+                        .map(|(y, label)| {
+                            allan_revs::series_job("pair", &pair_names[p], label, t0, y)
+                        })
+                        .collect()
+                } else {
+                    Vec::new()
+                };
+                Ok((stats, jobs))
             })
             .collect::<io::Result<_>>()
             .map_err(io_err(&pair_spill_path))?;
+        let gyro_stats: Vec<[Stat; 8]> = gyro_passes.iter().map(|(s, _)| *s).collect();
+        let pair_stats: Vec<[Stat; 6]> = pair_passes.iter().map(|(s, _)| *s).collect();
+        let allan_jobs: Vec<allan_revs::Job> = gyro_passes
+            .into_iter()
+            .flat_map(|(_, jobs)| jobs)
+            .chain(pair_passes.into_iter().flat_map(|(_, jobs)| jobs))
+            .collect();
         let gyro_summaries: Vec<GyroSummary> = m
             .gyro
             .iter()
@@ -1049,47 +1226,7 @@ impl Run<'_> {
             names.push("pairs.csv");
         }
         if opts.revolutions_csv {
-            // One series at a time per thread: read, curve, dropped.
-            let series: Vec<(usize, usize)> = (0..m.gyro.len().min(plans.len()))
-                .flat_map(|g| (0..allan_revs::GYRO_SERIES.len()).map(move |c| (g, c)))
-                .collect();
-            let mut all: Vec<allan_revs::Job> = series
-                .into_par_iter()
-                .map(|(g, c)| {
-                    let y =
-                        gyro_spill.run(g, GYRO_ALLAN_SPILL[c], tallies[g].runs.best[c].clone())?;
-                    let label = allan_revs::GYRO_SERIES[c];
-                    Ok(allan_revs::series_job(
-                        "gyro",
-                        &m.gyro[g].name,
-                        label,
-                        plans[g].period_s(),
-                        &y,
-                    ))
-                })
-                .collect::<io::Result<_>>()
-                .map_err(io_err(&spill_path))?;
-            let series: Vec<(usize, usize)> = (0..states.len())
-                .flat_map(|p| (0..allan_revs::PAIR_SERIES.len()).map(move |c| (p, c)))
-                .collect();
-            let pair_jobs: Vec<allan_revs::Job> = series
-                .into_par_iter()
-                .map(|(p, c)| {
-                    let s = &states[p];
-                    let y = pair_spill.run(p, PAIR_ALLAN_SPILL[c], s.runs.best[c].clone())?;
-                    let label = allan_revs::PAIR_SERIES[c];
-                    Ok(allan_revs::series_job(
-                        "pair",
-                        &pair_names[p],
-                        label,
-                        plans[s.forward].period_s(),
-                        &y,
-                    ))
-                })
-                .collect::<io::Result<_>>()
-                .map_err(io_err(&pair_spill_path))?;
-            all.extend(pair_jobs);
-            let allan = allan_revs::csv_of_jobs(&all);
+            let allan = allan_revs::csv_of_jobs(&allan_jobs);
             super::write_file(
                 &dir,
                 "allan.csv",

@@ -116,15 +116,6 @@ impl<R: RateRow> AttitudeStream<R> {
             k += 1;
         }
         self.pending.drain(..k).for_each(&mut out);
-        shrink(&mut self.pending);
-    }
-}
-
-/// Gives back most of a buffer's room once it holds few rows: a window's
-/// rows pass through it, a few are held to the next.
-fn shrink<T>(v: &mut Vec<T>) {
-    if v.capacity() > 4 * v.len() + 1024 {
-        v.shrink_to(2 * v.len() + 256);
     }
 }
 
@@ -286,7 +277,7 @@ impl<'a> GyroStream<'a> {
         for row in self.waiting.drain(..self.done - base) {
             self.attitude.push(row);
         }
-        shrink(&mut self.waiting);
+
         self.attitude.drain(self.received == total, out);
     }
 }

@@ -13,3 +13,4 @@ mod lean;
 mod numpy_peers;
 mod parser_props;
 mod quiet;
+mod stream;
