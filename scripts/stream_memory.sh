@@ -6,9 +6,11 @@
 #
 #   scripts/stream_memory.sh OLD_BINARY NEW_BINARY [WORK_DIR] [SIZES_GIB...]
 #
-# Prints, per size and binary, the wall time, the peak RSS and the peak less
+# Prints, per size and binary, the wall time, the peak RSS, the peak less
 # the mapped input (the data file, which `process` maps in whole when it is
-# under half the memory). OLD runs under a 20 GiB address-space limit
+# under half the memory; above, only the pages in use are resident, so this
+# difference means nothing) and the peak of the anonymous memory alone
+# (RssAnon, polled every 0.2 s: what grows with the rows). OLD runs under a 20 GiB address-space limit
 # (`ulimit -v`), so that where it would need more memory than the machine has
 # it fails alone instead of pushing the machine out of memory. The recordings
 # and results are deleted afterwards.
@@ -42,18 +44,25 @@ PY
     bin=$old; [ $which = new ] && bin=$new
     rm -rf "out-$which-$k"
     set +e
-    if [ $which = old ]; then
-      ( ulimit -v $((20 << 20)); /usr/bin/time -v "$bin" process "zero-${k}g.toml" --out "out-$which-$k" --quiet ) 2> "time-$which-$k.txt"
-    else
-      /usr/bin/time -v "$bin" process "zero-${k}g.toml" --out "out-$which-$k" --quiet 2> "time-$which-$k.txt"
-    fi
+    limit=unlimited; [ $which = old ] && limit=$((20 << 20))
+    ( ulimit -v $limit; exec /usr/bin/time -v "$bin" process "zero-${k}g.toml" --out "out-$which-$k" --quiet ) 2> "time-$which-$k.txt" &
+    tpid=$!
+    anon=0
+    while kill -0 $tpid 2>/dev/null; do
+      for p in $(pgrep -P $tpid); do
+        a=$(awk '/RssAnon/ {print $2}' /proc/$p/status 2>/dev/null || echo 0)
+        [ -n "$a" ] && [ "$a" -gt "$anon" ] && anon=$a
+      done
+      sleep 0.2
+    done
+    wait $tpid
     rc=$?
     set -e
     rss=$(awk -F: '/Maximum resident/ {gsub(/ /, "", $2); print $2}' "time-$which-$k.txt")
     wall=$(awk '/Elapsed \(wall clock\)/ {print $NF}' "time-$which-$k.txt")
-    less=$(( rss * 1024 - input ))
-    printf '%s GiB %s: exit %s, wall %s, peak RSS %.2f GB, less the input %.2f GB\n' \
-      "$k" "$which" "$rc" "$wall" "$(echo "$rss * 1024 / 1e9" | bc -l)" "$(echo "$less / 1e9" | bc -l)"
+    awk -v k="$k" -v w="$which" -v rc="$rc" -v wall="$wall" -v rss="$rss" -v input="$input" -v anon="$anon" 'BEGIN {
+      printf "%s GiB %s: exit %s, wall %s, peak RSS %.2f GB, less the input %.2f GB, peak RssAnon %.2f GB\n",
+        k, w, rc, wall, rss * 1024 / 1e9, (rss * 1024 - input) / 1e9, anon * 1024 / 1e9 }'
     [ $rc -eq 0 ] || grep -iE "memory|error|killed" "time-$which-$k.txt" | head -3 || true
     rm -rf "out-$which-$k"
   done
