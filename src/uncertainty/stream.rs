@@ -6,7 +6,7 @@
 //! The same operations run in the same order on the same values (the
 //! sliding pool sum adds and removes each estimate when the whole-table pass
 //! does; the integral accumulates row after row), so every column is the
-//! whole-table pass's, bit for bit (`tests/method/stream.rs` checks it over
+//! whole-table pass's, bit for bit (`tests/io/stream.rs` checks it over
 //! windows that cut pools, bridges and pair matches). A row leaves once its
 //! columns are decided: its σ needs the [`POOL`] rows after it, a bridged
 //! attitude the next usable row, so a stream holds what lies between.
