@@ -118,17 +118,6 @@ pub fn process_to_with(
         .collect::<Result<Vec<_>>>()?;
     let total_rows: usize = plans.iter().map(|p| p.revolutions().len()).sum();
     let windows = windows(engine, &channels, &plans, windowing);
-    if std::env::var_os("SPINOFF_WINDOW_DEBUG").is_some() {
-        let rows: Vec<usize> = windows
-            .iter()
-            .map(|w| w.iter().map(|r| r.len()).sum())
-            .collect();
-        eprintln!(
-            "DEBUG windows {} rows {:?}",
-            windows.len(),
-            &rows[..rows.len().min(8)]
-        );
-    }
     let row_csv = opts.revolutions_csv && (opts.csv_always || total_rows <= opts.csv_row_limit);
     if windows.len() <= 1 || row_csv {
         let results = process::process(recording, engine, selection, progress)?;
