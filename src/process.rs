@@ -214,22 +214,7 @@ pub fn process(
     let kernel_s = kernel.elapsed().as_secs_f64();
     progress.finish();
 
-    let mut timing = match &m.timestamps {
-        Some(t) => {
-            let path = recording
-                .manifest_path
-                .parent()
-                .unwrap_or(std::path::Path::new("."))
-                .join(t);
-            Some(timestamps::check(
-                &path,
-                recording.samples_per_gyro,
-                m.sample_rate_hz,
-                m.timestamp_tolerance_s,
-            )?)
-        }
-        None => None,
-    };
+    let mut timing = timing_check(recording)?;
     if let Some(t) = timing.as_mut() {
         for (plan, range) in plans.iter().zip(&per_gyro) {
             for (row, rev) in rows[range.clone()].iter_mut().zip(plan.revolutions()) {
@@ -263,18 +248,7 @@ pub fn process(
             })
             .collect()
     };
-    let index_of = |name: &str| m.gyro.iter().position(|g| g.name == name);
-    let mut members = Vec::with_capacity(m.pair.len());
-    for (p, entry) in m.pair.iter().enumerate() {
-        // Manifest::validate guarantees both names exist.
-        let (Some(f), Some(r)) = (index_of(&entry.forward), index_of(&entry.reverse)) else {
-            return Err(Error::recording(
-                &recording.manifest_path,
-                format!("pair {p}: unknown gyro"),
-            ));
-        };
-        members.push((f, r));
-    }
+    let members = pair_members(recording)?;
     // The pairs in parallel, each with its summary; then one table, in
     // pair order.
     let per_pair: Vec<(Vec<PairRow>, PairSummary)> = m
@@ -341,6 +315,46 @@ pub fn process(
         pairs,
         summary,
     })
+}
+
+/// The timestamp check of `recording`, when its manifest names timestamps.
+pub(crate) fn timing_check(recording: &Recording) -> Result<Option<TimingReport>> {
+    let m = &recording.manifest;
+    let Some(t) = &m.timestamps else {
+        return Ok(None);
+    };
+    let path = recording
+        .manifest_path
+        .parent()
+        .unwrap_or(std::path::Path::new("."))
+        .join(t);
+    timestamps::check(
+        &path,
+        recording.samples_per_gyro,
+        m.sample_rate_hz,
+        m.timestamp_tolerance_s,
+    )
+    .map(Some)
+}
+
+/// Each pair's forward and reverse gyro indices, in manifest order.
+pub(crate) fn pair_members(recording: &Recording) -> Result<Vec<(usize, usize)>> {
+    let m = &recording.manifest;
+    let index_of = |name: &str| m.gyro.iter().position(|g| g.name == name);
+    m.pair
+        .iter()
+        .enumerate()
+        .map(
+            |(p, entry)| match (index_of(&entry.forward), index_of(&entry.reverse)) {
+                (Some(f), Some(r)) => Ok((f, r)),
+                // Manifest::validate guarantees both names exist.
+                _ => Err(Error::recording(
+                    &recording.manifest_path,
+                    format!("pair {p}: unknown gyro"),
+                )),
+            },
+        )
+        .collect()
 }
 
 /// Each gyro's range of `rows` (gyros `0..gyros`) when the rows are

@@ -52,7 +52,6 @@ use crate::process::{self, GyroSummary, North, PairSummary, Summary};
 use crate::progress::Progress;
 use crate::recording::{Channel, Recording};
 use crate::solve::{self, PairRow, RevolutionRow, RowMaker, Stat};
-use crate::timestamps;
 use crate::uncertainty::{AttitudeStream, GyroStream, neighbour_correlation};
 
 /// How a recording is cut into windows.
@@ -592,17 +591,7 @@ impl Run<'_> {
         let gyros = plans.len();
         let lens: Vec<usize> = plans.iter().map(|p| p.revolutions().len()).collect();
         let total_rows: usize = lens.iter().sum();
-        let index_of = |name: &str| m.gyro.iter().position(|g| g.name == name);
-        let mut pairs = Vec::with_capacity(m.pair.len());
-        for (p, entry) in m.pair.iter().enumerate() {
-            let (Some(f), Some(r)) = (index_of(&entry.forward), index_of(&entry.reverse)) else {
-                return Err(Error::recording(
-                    &recording.manifest_path,
-                    format!("pair {p}: unknown gyro"),
-                ));
-            };
-            pairs.push((f, r));
-        }
+        let pairs = process::pair_members(recording)?;
         let pair_lens: Vec<usize> = pairs
             .par_iter()
             .map(|&(f, r)| pair_row_count(&plans[f], &plans[r]))
@@ -610,22 +599,7 @@ impl Run<'_> {
         let total_pairs: usize = pair_lens.iter().sum();
         let pairs_csv = opts.revolutions_csv && total_pairs <= opts.csv_row_limit;
 
-        let mut timing = match &m.timestamps {
-            Some(t) => {
-                let path = recording
-                    .manifest_path
-                    .parent()
-                    .unwrap_or(Path::new("."))
-                    .join(t);
-                Some(timestamps::check(
-                    &path,
-                    recording.samples_per_gyro,
-                    m.sample_rate_hz,
-                    m.timestamp_tolerance_s,
-                )?)
-            }
-            None => None,
-        };
+        let mut timing = process::timing_check(recording)?;
 
         let pair_names: Vec<String> = m
             .pair
